@@ -1,0 +1,384 @@
+"""The human-editable controller file (design.md §6): terms, output labels, the rule table, tuned rules.
+
+A controller file is JSON with four parts (see ``data/paper_controller.json``)::
+
+    "inputs":  [{"name", "unit", "universe": [lo, hi], "terms": [{"name", "centre", "width"}, ...]}, ...]
+    "output":  {"name", "unit", "universe": [lo, hi], "labels": {"TGN": -135.0, ...}}
+    "table":   {"rows": <input name>, "columns": <input name>, "header": [column terms],
+                "grid": {<row term>: [one output label per column], ...}}
+    "rules":   optional, written for a tuned controller: one entry per rule, in grid order (row by row),
+               [{"rule": "r01", "if": {<input>: <term>, ...}, "then": <label>,
+                 "centres": [...], "widths": [...], "singleton": [...]}, ...]
+
+Without ``"rules"`` every rule starts from its preset terms and label; with them, each rule's own tuned
+centres, widths and singleton are used, and ``"if"``/``"then"`` record the labels it started from. The input
+order of the layer is the order of ``"inputs"``; rule n is row ``n // n_columns``, column ``n % n_columns``.
+Floats are written with ``repr``, so a saved layer loads back with bit-identical parameters and outputs.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from neurofuzzy.atomic import write_text_atomic
+from neurofuzzy.layer import WIDTH_FLOOR, TSFuzzyLayer
+
+FORMAT = "neurofuzzy.controller/1"
+PAPER_CONTROLLER_PATH = Path(__file__).resolve().parent.parent / "data" / "paper_controller.json"
+
+
+class ControllerFileError(ValueError):
+    """A controller file that cannot be read; the message names the file and the entry."""
+
+    def __init__(self, path: str | os.PathLike, entry: str, problem: str) -> None:
+        super().__init__(f"{path}: {entry}: {problem}")
+        self.path, self.entry, self.problem = str(path), entry, problem
+
+
+@dataclass(frozen=True)
+class Term:
+    """A preset linguistic term: a Gaussian of the given centre and width (standard deviation)."""
+
+    name: str
+    centre: float
+    width: float
+
+
+@dataclass(frozen=True)
+class InputVariable:
+    name: str
+    unit: str
+    universe: tuple[float, float]
+    terms: tuple[Term, ...]
+
+    def term(self, name: str) -> Term:
+        return next(t for t in self.terms if t.name == name)
+
+
+@dataclass(frozen=True)
+class RuleBase:
+    """Everything in a controller file but the tuned numbers: variables, labels and the rule table.
+
+    ``table[i][j]`` is the output label of the rule whose row input is term i and column input term j.
+    """
+
+    inputs: tuple[InputVariable, ...]
+    output_name: str
+    output_unit: str
+    output_universe: tuple[float, float]
+    labels: dict[str, float]
+    row_input: int
+    column_input: int
+    table: tuple[tuple[str, ...], ...]
+
+    @property
+    def n_rules(self) -> int:
+        return len(self.table) * len(self.table[0])
+
+    def rule_terms(self, n: int) -> dict[str, str]:
+        """Antecedent of rule n: input name -> term name."""
+        i, j = divmod(n, len(self.table[0]))
+        rows, cols = self.inputs[self.row_input], self.inputs[self.column_input]
+        return {rows.name: rows.terms[i].name, cols.name: cols.terms[j].name}
+
+    def rule_label(self, n: int) -> str:
+        """Consequent label rule n started from."""
+        i, j = divmod(n, len(self.table[0]))
+        return self.table[i][j]
+
+    def rule_name(self, n: int) -> str:
+        return f"r{n + 1:02d}"
+
+    def preset_parameters(self) -> tuple[list[list[float]], list[list[float]], list[list[float]]]:
+        """Centres (N, M), widths (N, M) and singletons (N, 1) of the untuned rules, as nested lists."""
+        centres, widths, singletons = [], [], []
+        for n in range(self.n_rules):
+            terms = self.rule_terms(n)
+            chosen = [v.term(terms[v.name]) for v in self.inputs]
+            centres.append([t.centre for t in chosen])
+            widths.append([t.width for t in chosen])
+            singletons.append([self.labels[self.rule_label(n)]])
+        return centres, widths, singletons
+
+
+# --- reading ---------------------------------------------------------------------------------------------
+
+
+class _Reader:
+    """Typed access to the parsed JSON that raises :class:`ControllerFileError` naming the entry."""
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = path
+
+    def fail(self, entry: str, problem: str) -> ControllerFileError:
+        return ControllerFileError(self.path, entry, problem)
+
+    def get(self, obj: dict, key: str, entry: str) -> Any:
+        if key not in obj:
+            raise self.fail(f"{entry}.{key}" if entry else key, "missing key")
+        return obj[key]
+
+    def obj(self, value: Any, entry: str) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(entry, f"expected an object, got {type(value).__name__}")
+        return value
+
+    def seq(self, value: Any, entry: str, length: int | None = None) -> list:
+        if not isinstance(value, list):
+            raise self.fail(entry, f"expected a list, got {type(value).__name__}")
+        if length is not None and len(value) != length:
+            raise self.fail(entry, f"expected {length} entries, got {len(value)}")
+        return value
+
+    def text(self, value: Any, entry: str) -> str:
+        if not isinstance(value, str):
+            raise self.fail(entry, f"expected a string, got {type(value).__name__}")
+        return value
+
+    def number(self, value: Any, entry: str, positive: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.fail(entry, f"expected a number, got {type(value).__name__}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise self.fail(entry, f"expected a finite number, got {value}")
+        if positive and value <= 0:
+            raise self.fail(entry, f"expected a positive width, got {value}")
+        return value
+
+    def numbers(self, value: Any, entry: str, length: int, positive: bool = False) -> list[float]:
+        items = self.seq(value, entry, length)
+        return [self.number(v, f"{entry}[{i}]", positive) for i, v in enumerate(items)]
+
+
+def _read_variable(r: _Reader, raw: Any, entry: str) -> InputVariable:
+    raw = r.obj(raw, entry)
+    name = r.text(r.get(raw, "name", entry), f"{entry}.name")
+    unit = r.text(r.get(raw, "unit", entry), f"{entry}.unit")
+    lo, hi = r.numbers(r.get(raw, "universe", entry), f"{entry}.universe", 2)
+    if not lo < hi:
+        raise r.fail(f"{entry}.universe", f"expected lo < hi, got [{lo}, {hi}]")
+    raw_terms = r.seq(r.get(raw, "terms", entry), f"{entry}.terms")
+    if not raw_terms:
+        raise r.fail(f"{entry}.terms", "expected at least one term")
+    terms = []
+    for i, t in enumerate(raw_terms):
+        e = f"{entry}.terms[{i}]"
+        t = r.obj(t, e)
+        terms.append(
+            Term(
+                r.text(r.get(t, "name", e), f"{e}.name"),
+                r.number(r.get(t, "centre", e), f"{e}.centre"),
+                r.number(r.get(t, "width", e), f"{e}.width", positive=True),
+            )
+        )
+    names = [t.name for t in terms]
+    if len(set(names)) != len(names):
+        raise r.fail(f"{entry}.terms", f"duplicate term names in {names}")
+    return InputVariable(name, unit, (lo, hi), tuple(terms))
+
+
+def _read_rulebase(r: _Reader, doc: Any) -> RuleBase:
+    doc = r.obj(doc, "(top level)")
+    fmt = r.get(doc, "format", "")
+    if fmt != FORMAT:
+        raise r.fail("format", f"expected {FORMAT!r}, got {fmt!r}")
+    raw_inputs = r.seq(r.get(doc, "inputs", ""), "inputs")
+    if len(raw_inputs) != 2:
+        raise r.fail("inputs", f"expected 2 input variables (a rule grid), got {len(raw_inputs)}")
+    inputs = tuple(_read_variable(r, v, f"inputs[{i}]") for i, v in enumerate(raw_inputs))
+    by_name = {v.name: i for i, v in enumerate(inputs)}
+
+    out = r.obj(r.get(doc, "output", ""), "output")
+    out_name = r.text(r.get(out, "name", "output"), "output.name")
+    out_unit = r.text(r.get(out, "unit", "output"), "output.unit")
+    out_universe = tuple(r.numbers(r.get(out, "universe", "output"), "output.universe", 2))
+    raw_labels = r.obj(r.get(out, "labels", "output"), "output.labels")
+    if not raw_labels:
+        raise r.fail("output.labels", "expected at least one label")
+    labels = {k: r.number(v, f"output.labels.{k}") for k, v in raw_labels.items()}
+
+    table = r.obj(r.get(doc, "table", ""), "table")
+    row_name = r.text(r.get(table, "rows", "table"), "table.rows")
+    col_name = r.text(r.get(table, "columns", "table"), "table.columns")
+    for key, name in (("rows", row_name), ("columns", col_name)):
+        if name not in by_name:
+            raise r.fail(f"table.{key}", f"unknown input {name!r}; inputs are {list(by_name)}")
+    if row_name == col_name:
+        raise r.fail("table.columns", "rows and columns must be different inputs")
+    rows, cols = inputs[by_name[row_name]], inputs[by_name[col_name]]
+    header = r.seq(r.get(table, "header", "table"), "table.header", len(cols.terms))
+    expected_header = [t.name for t in cols.terms]
+    if header != expected_header:
+        raise r.fail("table.header", f"expected the terms of {col_name}, {expected_header}, got {header}")
+    grid = r.obj(r.get(table, "grid", "table"), "table.grid")
+    expected_rows = [t.name for t in rows.terms]
+    if list(grid) != expected_rows:
+        raise r.fail("table.grid", f"expected one row per term of {row_name}, {expected_rows}, got {list(grid)}")
+    cells = []
+    for row_term in expected_rows:
+        entry = f"table.grid.{row_term}"
+        row = r.seq(grid[row_term], entry, len(cols.terms))
+        for j, label in enumerate(row):
+            r.text(label, f"{entry}[{j}]")
+            if label not in labels:
+                raise r.fail(f"{entry}[{j}] ({cols.terms[j].name})", f"unknown output label {label!r}")
+        cells.append(tuple(row))
+    return RuleBase(
+        inputs, out_name, out_unit, out_universe, labels,  # type: ignore[arg-type]
+        by_name[row_name], by_name[col_name], tuple(cells),
+    )
+
+
+def _read_rules(r: _Reader, doc: dict, base: RuleBase) -> tuple[list, list, list]:
+    raw_rules = r.seq(doc["rules"], "rules", base.n_rules)
+    m = len(base.inputs)
+    centres, widths, singletons = [], [], []
+    for n, rule in enumerate(raw_rules):
+        e = f"rules[{n}]"
+        rule = r.obj(rule, e)
+        started = r.obj(r.get(rule, "if", e), f"{e}.if")
+        if started != base.rule_terms(n):
+            raise r.fail(f"{e}.if", f"expected {base.rule_terms(n)} (its cell of the table), got {started}")
+        then = r.text(r.get(rule, "then", e), f"{e}.then")
+        if then != base.rule_label(n):
+            raise r.fail(f"{e}.then", f"expected {base.rule_label(n)!r} (its cell of the table), got {then!r}")
+        centres.append(r.numbers(r.get(rule, "centres", e), f"{e}.centres", m))
+        widths.append(r.numbers(r.get(rule, "widths", e), f"{e}.widths", m, positive=True))
+        singletons.append(r.numbers(r.get(rule, "singleton", e), f"{e}.singleton", 1))
+    return centres, widths, singletons
+
+
+def read_controller_file(path: str | os.PathLike) -> tuple[RuleBase, tuple[list, list, list], float, str | None]:
+    """Parse and validate a controller file.
+
+    Returns:
+        ``(rulebase, (centres, widths, singletons), width_floor, dtype_name)``; the parameters are nested
+        lists of shapes (N, M), (N, M), (N, 1), tuned ones when the file has ``"rules"``, else the presets.
+    """
+    r = _Reader(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise r.fail("(file)", f"cannot read: {exc.strerror or exc}") from exc
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise r.fail(f"line {exc.lineno} column {exc.colno}", f"not valid JSON: {exc.msg}") from exc
+    base = _read_rulebase(r, doc)
+    params = _read_rules(r, doc, base) if "rules" in doc else base.preset_parameters()
+    floor = r.number(doc.get("width_floor", WIDTH_FLOOR), "width_floor", positive=True)
+    dtype_name = doc.get("dtype")
+    if dtype_name is not None and dtype_name not in ("float32", "float64"):
+        raise r.fail("dtype", f"expected 'float32' or 'float64', got {dtype_name!r}")
+    for n, ws in enumerate(params[1]):
+        for m, w in enumerate(ws):
+            if w < floor:
+                raise r.fail(f"rules[{n}].widths[{m}]", f"width {w} is below width_floor {floor}")
+    return base, params, floor, dtype_name
+
+
+def load_controller(
+    path: str | os.PathLike,
+    dtype: torch.dtype | None = None,
+    device: torch.device | str | None = None,
+) -> TSFuzzyLayer:
+    """Build a :class:`TSFuzzyLayer` from a controller file (``dtype``: the file's, else torch's default)."""
+    base, (centres, widths, singletons), floor, dtype_name = read_controller_file(path)
+    if dtype is None:
+        dtype = getattr(torch, dtype_name) if dtype_name else torch.get_default_dtype()
+    layer = TSFuzzyLayer(len(base.inputs), base.n_rules, 1, width_floor=floor, device=device, dtype=dtype)
+    with torch.no_grad():
+        layer.centres.copy_(torch.tensor(centres, dtype=torch.float64))
+        layer.widths.copy_(torch.tensor(widths, dtype=torch.float64))
+        layer.singletons.copy_(torch.tensor(singletons, dtype=torch.float64))
+    layer.rulebase = base
+    return layer
+
+
+def paper_controller(dtype: torch.dtype | None = None, device: torch.device | str | None = None) -> TSFuzzyLayer:
+    """The paper's untrained 21-rule controller: Table 1 with the preset terms of ``data/paper_controller.json``."""
+    return load_controller(PAPER_CONTROLLER_PATH, dtype=dtype, device=device)
+
+
+# --- writing ---------------------------------------------------------------------------------------------
+
+
+def controller_document(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> dict:
+    """The JSON document of a tuned layer: its rule base plus every rule's own parameters."""
+    base = rulebase if rulebase is not None else layer.rulebase
+    if base is None:
+        raise ValueError("this layer has no rulebase (load it from a controller file to give it one)")
+    if (layer.n_rules, layer.n_inputs, layer.n_outputs) != (base.n_rules, len(base.inputs), 1):
+        raise ValueError(
+            f"layer has N={layer.n_rules}, M={layer.n_inputs}, K={layer.n_outputs}; "
+            f"the rulebase needs N={base.n_rules}, M={len(base.inputs)}, K=1"
+        )
+    rows, cols = base.inputs[base.row_input], base.inputs[base.column_input]
+    centres = layer.centres.detach().cpu().double().tolist()
+    widths = layer.widths.detach().cpu().double().tolist()
+    singletons = layer.singletons.detach().cpu().double().tolist()
+    return {
+        "format": FORMAT,
+        "dtype": str(layer.centres.dtype).removeprefix("torch."),
+        "width_floor": layer.width_floor,
+        "inputs": [
+            {
+                "name": v.name,
+                "unit": v.unit,
+                "universe": list(v.universe),
+                "terms": [{"name": t.name, "centre": t.centre, "width": t.width} for t in v.terms],
+            }
+            for v in base.inputs
+        ],
+        "output": {
+            "name": base.output_name,
+            "unit": base.output_unit,
+            "universe": list(base.output_universe),
+            "labels": dict(base.labels),
+        },
+        "table": {
+            "rows": rows.name,
+            "columns": cols.name,
+            "header": [t.name for t in cols.terms],
+            "grid": {t.name: list(row) for t, row in zip(rows.terms, base.table, strict=True)},
+        },
+        "rules": [
+            {
+                "rule": base.rule_name(n),
+                "if": base.rule_terms(n),
+                "then": base.rule_label(n),
+                "centres": centres[n],
+                "widths": widths[n],
+                "singleton": singletons[n],
+            }
+            for n in range(base.n_rules)
+        ],
+    }
+
+
+def format_document(doc: Any, indent: int = 0) -> str:
+    """JSON text with short lists and flat objects on one line, so the table reads like the paper's."""
+    pad, inner = "  " * indent, "  " * (indent + 1)
+    flat = isinstance(doc, list | dict) and all(
+        not isinstance(v, list | dict) for v in (doc.values() if isinstance(doc, dict) else doc)
+    )
+    if isinstance(doc, dict) and doc and not (flat and len(doc) <= 4):
+        items = [f"{inner}{json.dumps(k)}: {format_document(v, indent + 1)}" for k, v in doc.items()]
+        return "{\n" + ",\n".join(items) + "\n" + pad + "}"
+    if isinstance(doc, list) and doc and not flat:
+        return "[\n" + ",\n".join(inner + format_document(v, indent + 1) for v in doc) + "\n" + pad + "]"
+    if isinstance(doc, dict):
+        return "{" + ", ".join(f"{json.dumps(k)}: {json.dumps(v)}" for k, v in doc.items()) + "}"
+    return json.dumps(doc)
+
+
+def save_controller(layer: TSFuzzyLayer, path: str | os.PathLike, rulebase: RuleBase | None = None) -> None:
+    """Save a (tuned) layer in the controller-file format, atomically; :func:`load_controller` reads it back."""
+    write_text_atomic(path, format_document(controller_document(layer, rulebase)) + "\n")

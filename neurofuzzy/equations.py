@@ -1,0 +1,3 @@
+"""placeholder"""
+def manual_gradients(*a, **k):
+    raise NotImplementedError

@@ -1,0 +1,118 @@
+"""The zero-order Takagi–Sugeno fuzzy layer of the paper (design.md §1)."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+#: Smallest width a Gaussian may have, in the input's own unit (degrees for theta_obs, units for d_obs).
+#: :meth:`TSFuzzyLayer.clamp_widths_` applies it; the trainers call it after every update.
+WIDTH_FLOOR = 0.1
+
+#: Inputs are clipped to +-INPUT_LIMIT before fuzzification, so that squared distances stay finite even in
+#: float32 (1e6 is far beyond any universe; the layer's output there has long reached its limiting value).
+INPUT_LIMIT = 1.0e6
+
+
+class TSFuzzyLayer(nn.Module):
+    r"""Zero-order Takagi–Sugeno system with Gaussian memberships, product AND and height defuzzification.
+
+    Rule n fires with strength :math:`u_n = \prod_m \exp(-(x_m - a_{nm})^2 / (2 b_{nm}^2))` and the output is
+    :math:`y_k = \sum_n u_n c_{nk} / \sum_n u_n`. Every rule owns its own centres, widths and singletons, as
+    the paper counts them (P = 2NM + KN parameters). The normalisation is done in the log domain (a softmax
+    of :math:`\log u_n`), so the output is finite for any finite input, however far from every centre.
+
+    Args:
+        n_inputs: M, number of input variables.
+        n_rules: N, number of rules.
+        n_outputs: K, number of outputs.
+        width_floor: smallest allowed width, in input units (see :data:`WIDTH_FLOOR`).
+        device, dtype: of the parameters; inputs are moved to them and outputs come back in them.
+
+    Shape:
+        - Input: ``(B, M)``
+        - Output: ``(B, K)``
+
+    Attributes:
+        centres: ``(N, M)`` Gaussian centres a.
+        widths: ``(N, M)`` Gaussian widths (standard deviations) b, always >= ``width_floor``.
+        singletons: ``(N, K)`` rule consequents c.
+        rulebase: optional description of where the rules came from (a
+            :class:`neurofuzzy.controller_file.RuleBase`), carried along for saving; ``None`` for a bare layer.
+    """
+
+    def __init__(
+        self,
+        n_inputs: int,
+        n_rules: int,
+        n_outputs: int,
+        width_floor: float = WIDTH_FLOOR,
+        device: torch.device | str | None = None,
+        dtype: torch.dtype | None = None,
+    ) -> None:
+        super().__init__()
+        if min(n_inputs, n_rules, n_outputs) < 1:
+            raise ValueError(f"n_inputs, n_rules and n_outputs must be >= 1, got {n_inputs, n_rules, n_outputs}")
+        if not width_floor > 0:
+            raise ValueError(f"width_floor must be > 0, got {width_floor}")
+        self.n_inputs, self.n_rules, self.n_outputs = n_inputs, n_rules, n_outputs
+        self.width_floor = float(width_floor)
+        factory = {"device": device, "dtype": dtype}
+        self.centres = nn.Parameter(torch.empty(n_rules, n_inputs, **factory))
+        self.widths = nn.Parameter(torch.empty(n_rules, n_inputs, **factory))
+        self.singletons = nn.Parameter(torch.empty(n_rules, n_outputs, **factory))
+        self.rulebase = None
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        """Centres uniform in [-1, 1], widths 0.5 and singletons standard normal (a generic start)."""
+        with torch.no_grad():
+            self.centres.uniform_(-1.0, 1.0)
+            self.widths.fill_(max(0.5, self.width_floor))
+            self.singletons.normal_()
+
+    def extra_repr(self) -> str:
+        return (
+            f"n_inputs={self.n_inputs}, n_rules={self.n_rules}, n_outputs={self.n_outputs}, "
+            f"width_floor={self.width_floor}"
+        )
+
+    @torch.no_grad()
+    def clamp_widths_(self) -> None:
+        """Raise every width below the floor up to it, in place (call after each parameter update)."""
+        self.widths.clamp_(min=self.width_floor)
+
+    def log_firing(self, x: torch.Tensor) -> torch.Tensor:
+        """Log firing strengths log u_n = -sum_m (x_m - a_nm)^2 / (2 b_nm^2).
+
+        Shape: ``(B, M) -> (B, N)``.
+        """
+        x = self._as_input(x)
+        z = (x.unsqueeze(1) - self.centres) / self.widths  # (B, N, M)
+        return -0.5 * z.square().sum(dim=-1)  # (B, N)
+
+    def firing_strengths(self, x: torch.Tensor) -> torch.Tensor:
+        """Normalised firing strengths w_n = u_n / sum_n u_n, computed as a softmax of log u.
+
+        Shape: ``(B, M) -> (B, N)``; each row sums to 1.
+        """
+        return torch.softmax(self.log_firing(x), dim=-1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.firing_strengths(x) @ self.singletons  # (B, N) @ (N, K) -> (B, K)
+
+    def _as_input(self, x: torch.Tensor) -> torch.Tensor:
+        if x.dim() != 2 or x.shape[1] != self.n_inputs:
+            raise ValueError(f"expected input of shape (B, {self.n_inputs}), got {tuple(x.shape)}")
+        x = x.to(device=self.centres.device, dtype=self.centres.dtype)
+        return x.clamp(-INPUT_LIMIT, INPUT_LIMIT)
+
+
+def crossing_width(spacing: float, level: float = 0.5) -> float:
+    """Width b at which two Gaussians ``spacing`` apart cross at membership ``level``.
+
+    exp(-(spacing/2)^2 / (2 b^2)) = level  =>  b = (spacing / 2) / sqrt(2 ln(1 / level)).
+    """
+    return (spacing / 2) / math.sqrt(2 * math.log(1 / level))

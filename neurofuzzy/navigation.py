@@ -1,0 +1,195 @@
+"""The paper's navigation law (design.md §2–§3): perception, composition and steering, batched.
+
+Every function takes and returns tensors of shape ``(R,)`` (R robots), angles in radians in the world frame
+(REP 103: x forward, y left, counter-clockwise positive) except the two fuzzy variables, which follow the
+paper in degrees:
+
+=============  =====================================================  ========
+variable       meaning                                                unit
+=============  =====================================================  ========
+``theta_obs``  bearing of the obstacle centre, **negative = left**    degrees
+``d_obs``      distance from the reference point to the obstacle      units
+               surface (negative inside the obstacle)
+``theta_rep``  repulsive angle, **positive = turn clockwise/right**   degrees
+=============  =====================================================  ========
+
+The two sign conversions between the world frame and the fuzzy variables live in
+:func:`theta_obs_from_bearing` and :func:`heading_offset_from_theta_rep`, and nowhere else.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import torch
+
+#: A repulsive controller: ``(B, 2)`` inputs ``[theta_obs (deg), d_obs (units)]`` -> ``(B, 1)`` theta_rep (deg).
+RepulsiveController = Callable[[torch.Tensor], torch.Tensor]
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Every constant of the robot and of the navigation law, with its unit.
+
+    =====================  =======  ============================================================
+    field                  unit     meaning
+    =====================  =======  ============================================================
+    ``speed``              units/s  forward speed v (constant)
+    ``dt``                 s        integration step
+    ``wheelbase``          units    l, distance between front and rear axles
+    ``phi_max_deg``        deg      steering limit: phi is clipped to +-phi_max
+    ``k_phi``              1        steering gain: phi = k_phi * heading error (rad/rad)
+    ``goal_tolerance``     units    the robot has arrived when this close to the target
+    ``max_steps``          steps    a run that has not arrived after this many steps times out
+    ``sensor_range``       units    the obstacle is seen when d_obs <= sensor_range ...
+    ``field_of_view_deg``  deg      ... and abs(theta_obs) <= field_of_view_deg
+    =====================  =======  ============================================================
+    """
+
+    speed: float = 1.0
+    dt: float = 0.1
+    wheelbase: float = 2.0
+    phi_max_deg: float = 30.0
+    k_phi: float = 2.0
+    goal_tolerance: float = 1.0
+    max_steps: int = 3000
+    sensor_range: float = 30.0
+    field_of_view_deg: float = 90.0
+
+    @property
+    def phi_max(self) -> float:
+        """Steering limit in radians."""
+        return math.radians(self.phi_max_deg)
+
+    @property
+    def min_turn_radius(self) -> float:
+        """Radius of the tightest circle the robot can drive, l / tan(phi_max), units."""
+        return self.wheelbase / math.tan(self.phi_max)
+
+
+def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
+    """Wrap radians into [-pi, pi)."""
+    return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
+
+
+# --- the sign conversions of design.md §2: the only two places they happen -------------------------------
+
+
+def theta_obs_from_bearing(bearing_ccw: torch.Tensor) -> torch.Tensor:
+    """Fuzzy ``theta_obs`` (deg, negative = left) from a world bearing (rad, counter-clockwise positive)."""
+    return -torch.rad2deg(bearing_ccw)
+
+
+def heading_offset_from_theta_rep(theta_rep_deg: torch.Tensor) -> torch.Tensor:
+    """World heading offset (rad, ccw positive) for a fuzzy ``theta_rep`` (deg, positive = clockwise)."""
+    return -torch.deg2rad(theta_rep_deg)
+
+
+# --- the law ---------------------------------------------------------------------------------------------
+
+
+class Perception(NamedTuple):
+    """What the robot perceives of the obstacle, each ``(R,)``."""
+
+    theta_obs: torch.Tensor  # deg, fuzzy convention
+    d_obs: torch.Tensor  # units to the obstacle surface
+    seen: torch.Tensor  # bool
+
+
+def perceive(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    theta: torch.Tensor,
+    obstacle_x: torch.Tensor,
+    obstacle_y: torch.Tensor,
+    obstacle_r: torch.Tensor,
+    config: RobotConfig,
+) -> Perception:
+    """Bearing and surface distance of the obstacle from pose ``(x, y, theta)``; all ``(R,)``."""
+    dx, dy = obstacle_x - x, obstacle_y - y
+    bearing = wrap_angle(torch.atan2(dy, dx) - theta)
+    theta_obs = theta_obs_from_bearing(bearing)
+    d_obs = torch.hypot(dx, dy) - obstacle_r
+    seen = (d_obs <= config.sensor_range) & (theta_obs.abs() <= config.field_of_view_deg)
+    return Perception(theta_obs, d_obs, seen)
+
+
+def attraction_angle(x: torch.Tensor, y: torch.Tensor, goal_x: torch.Tensor, goal_y: torch.Tensor) -> torch.Tensor:
+    """Angle of V_att, the unit vector from the robot to the target, rad (world)."""
+    return torch.atan2(goal_y - y, goal_x - x)
+
+
+def compose(theta_att: torch.Tensor, theta_rep_deg: torch.Tensor) -> torch.Tensor:
+    """Commanded orientation theta_or (rad): V_att turned by theta_rep, V_or = R(-theta_rep) V_att."""
+    return wrap_angle(theta_att + heading_offset_from_theta_rep(theta_rep_deg))
+
+
+def steer(theta_or: torch.Tensor, theta: torch.Tensor, config: RobotConfig) -> torch.Tensor:
+    """Steering angle phi (rad): k_phi times the heading error, clipped to +-phi_max."""
+    return (config.k_phi * wrap_angle(theta_or - theta)).clamp(-config.phi_max, config.phi_max)
+
+
+class SteeringInverse(NamedTuple):
+    """The theta_rep that reproduces a commanded steering angle, each ``(R,)``."""
+
+    theta_rep: torch.Tensor  # deg; for saturated steps only a bound is known
+    saturated: torch.Tensor  # bool: abs(phi) at the steering limit
+
+
+def invert_steering(
+    phi: torch.Tensor, theta: torch.Tensor, theta_att: torch.Tensor, config: RobotConfig, atol: float = 1e-9
+) -> SteeringInverse:
+    """Invert :func:`steer` and :func:`compose`: the theta_rep (deg) for which the law commands ``phi``.
+
+    At a saturated step (``abs(phi) >= phi_max - atol``) the law is not invertible: any heading error beyond
+    phi_max / k_phi gives the same phi, so ``theta_rep`` there is only the value at the edge of saturation.
+    """
+    theta_or = theta + phi / config.k_phi
+    heading_offset = wrap_angle(theta_or - theta_att)
+    theta_rep = -torch.rad2deg(heading_offset)  # inverse of heading_offset_from_theta_rep
+    saturated = phi.abs() >= config.phi_max - atol
+    return SteeringInverse(theta_rep, saturated)
+
+
+class Command(NamedTuple):
+    """One step of the law for R robots, each ``(R,)``."""
+
+    phi: torch.Tensor  # rad, steering command
+    theta_obs: torch.Tensor  # deg
+    d_obs: torch.Tensor  # units
+    seen: torch.Tensor  # bool
+    theta_rep: torch.Tensor  # deg, 0 where the obstacle is unseen
+    theta_att: torch.Tensor  # rad
+    theta_or: torch.Tensor  # rad
+
+
+def command(
+    controller: RepulsiveController,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    theta: torch.Tensor,
+    goal_x: torch.Tensor,
+    goal_y: torch.Tensor,
+    obstacle_x: torch.Tensor,
+    obstacle_y: torch.Tensor,
+    obstacle_r: torch.Tensor,
+    config: RobotConfig,
+) -> Command:
+    """The whole law: perceive, ask the repulsive controller, compose with the attraction, steer.
+
+    ``controller`` is any callable ``(B, 2) -> (B, 1)`` (a :class:`~neurofuzzy.TSFuzzyLayer` included); it is
+    called on every robot at once and its output is ignored where the obstacle is unseen.
+    """
+    p = perceive(x, y, theta, obstacle_x, obstacle_y, obstacle_r, config)
+    inputs = torch.stack([p.theta_obs, p.d_obs], dim=-1)  # (R, 2)
+    with torch.no_grad():
+        raw = controller(inputs)
+    raw = raw.reshape(-1).to(dtype=x.dtype, device=x.device)  # (R,)
+    theta_rep = torch.where(p.seen, raw, torch.zeros_like(raw))
+    theta_att = attraction_angle(x, y, goal_x, goal_y)
+    theta_or = compose(theta_att, theta_rep)
+    phi = steer(theta_or, theta, config)
+    return Command(phi, p.theta_obs, p.d_obs, p.seen, theta_rep, theta_att, theta_or)
