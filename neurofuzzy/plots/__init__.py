@@ -1,0 +1,1 @@
+"""Plotting functions; each returns a matplotlib Figure and never calls plt.show()."""
