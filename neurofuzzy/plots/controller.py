@@ -1,0 +1,229 @@
+"""Figures of a fuzzy controller: memberships (paper Figs. 10–11), singletons (Fig. 12), the control surface.
+
+Every function returns a :class:`matplotlib.figure.Figure` built without pyplot (so nothing is shown and no
+global figure list grows); save it with ``fig.savefig`` or hand it to TensorBoard. A controller here is a
+:class:`neurofuzzy.layer.TSFuzzyLayer` with M = 2 inputs and K = 1 output whose ``rulebase`` (or the one
+given) names the inputs, their universes, the preset terms and the output labels.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from neurofuzzy.controller_file import RuleBase
+from neurofuzzy.layer import TSFuzzyLayer
+
+#: Colour cycle for terms and rule rows (tab10).
+_COLOURS = [f"C{i}" for i in range(10)]
+
+
+def _rulebase(layer: TSFuzzyLayer, rulebase: RuleBase | None) -> RuleBase:
+    base = rulebase if rulebase is not None else layer.rulebase
+    if base is None:
+        raise ValueError("the layer has no rulebase: load it from a controller file or pass rulebase=")
+    if (layer.n_rules, layer.n_inputs) != (base.n_rules, len(base.inputs)):
+        raise ValueError(
+            f"layer has N={layer.n_rules} rules and M={layer.n_inputs} inputs; "
+            f"the rulebase has N={base.n_rules}, M={len(base.inputs)}"
+        )
+    return base
+
+
+def _params(layer: TSFuzzyLayer) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (N, M), widths (N, M) and singletons (N, K) as float64 numpy arrays on the CPU."""
+    params = (layer.centres, layer.widths, layer.singletons)
+    return tuple(p.detach().to("cpu", torch.float64).numpy() for p in params)
+
+
+def _gauss(x: np.ndarray, centre: float, width: float) -> np.ndarray:
+    return np.exp(-((x - centre) ** 2) / (2.0 * width**2))
+
+
+def _unit(unit: str) -> str:
+    return "°" if unit in ("deg", "degree", "degrees") else unit
+
+
+def _draw_memberships(ax: Axes, layer: TSFuzzyLayer, base: RuleBase, m: int, title: str) -> None:
+    """One input on ``ax``: a solid curve per rule, coloured by its preset term; presets dashed."""
+    var = base.inputs[m]
+    lo, hi = var.universe
+    x = np.linspace(lo, hi, 400)
+    centres, widths, _ = _params(layer)
+    term_index = {t.name: i for i, t in enumerate(var.terms)}
+    for i, term in enumerate(var.terms):
+        ax.plot(x, _gauss(x, term.centre, term.width), ls="--", lw=1.0, color="0.55",
+                label="preset terms" if i == 0 else None)
+        ax.annotate(term.name, (term.centre, 1.02), ha="center", va="bottom", fontsize=7, color="0.35",
+                    annotation_clip=False)
+    labelled: set[str] = set()
+    for n in range(base.n_rules):
+        term = base.rule_terms(n)[var.name]
+        colour = _COLOURS[term_index[term] % len(_COLOURS)]
+        ax.plot(x, _gauss(x, centres[n, m], widths[n, m]), lw=1.2, color=colour, alpha=0.85,
+                label=f"rules from {term}" if term not in labelled else None)
+        labelled.add(term)
+    ax.set_xlim(lo, hi)
+    ax.set_ylim(0.0, 1.12)
+    ax.set_xlabel(f"{var.name} [{_unit(var.unit)}]")
+    ax.set_ylabel("membership μ [1]")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
+
+
+def plot_memberships(
+    layer: TSFuzzyLayer,
+    rulebase: RuleBase | None = None,
+    before: TSFuzzyLayer | None = None,
+    inputs: Sequence[int] | None = None,
+    figsize: tuple[float, float] | None = None,
+) -> Figure:
+    """Membership functions of each input: every rule's own Gaussian, with the preset terms dashed.
+
+    Args:
+        layer: the (tuned) controller; ``(N, M)`` centres and widths are read from it.
+        rulebase: names, universes and preset terms; defaults to ``layer.rulebase``.
+        before: optionally the controller before training, drawn in a left column beside ``layer``.
+        inputs: which inputs to draw (indices into the rulebase's inputs), one row each; default all.
+        figsize: inches; default scales with the number of panels.
+
+    Returns:
+        A Figure with one row per input and one column (or two: before | after).
+    """
+    base = _rulebase(layer, rulebase)
+    rows = list(range(len(base.inputs))) if inputs is None else list(inputs)
+    for m in rows:
+        if not 0 <= m < len(base.inputs):
+            raise ValueError(f"input index {m} out of range for {len(base.inputs)} inputs")
+    layers = [(before, "before training"), (layer, "after training")] if before is not None else [(layer, "")]
+    if before is not None:
+        _rulebase(before, base)
+    ncols = len(layers)
+    fig = Figure(figsize=figsize or (5.2 * ncols, 2.6 * len(rows)), layout="constrained")
+    axes = fig.subplots(len(rows), ncols, squeeze=False)
+    for r, m in enumerate(rows):
+        for c, (lay, when) in enumerate(layers):
+            title = f"memberships of input {m + 1}, {base.inputs[m].name}" + (f" — {when}" if when else "")
+            _draw_memberships(axes[r][c], lay, base, m, title)
+    return fig
+
+
+def _label_ticks(ax: Axes, base: RuleBase) -> None:
+    """Top axis ticks at the output labels' preset singletons, named by label."""
+    top = ax.secondary_xaxis("top")
+    names = list(base.labels)
+    top.set_xticks([base.labels[k] for k in names], names, fontsize=6, rotation=90)
+    top.set_xlabel("output labels", fontsize=7)
+
+
+def _draw_singletons(ax: Axes, layer: TSFuzzyLayer, base: RuleBase, title: str) -> None:
+    _, _, singletons = _params(layer)
+    rows_var = base.inputs[base.row_input]
+    lo, hi = base.output_universe
+    for i, term in enumerate(rows_var.terms):
+        ns = [n for n in range(base.n_rules) if base.rule_terms(n)[rows_var.name] == term.name]
+        values = singletons[ns, 0]
+        colour = _COLOURS[i % len(_COLOURS)]
+        # Heights are staggered a little per row term so coinciding stems of different rows stay visible.
+        h = 1.0 - 0.08 * i
+        ax.vlines(values, 0.0, h, colors=colour, lw=1.4)
+        ax.plot(values, np.full_like(values, h), "o", color=colour, ms=4,
+                label=f"rules with {rows_var.name} = {term.name}")
+    ax.set_xlim(min(lo, singletons.min()) - 5, max(hi, singletons.max()) + 5)
+    ax.set_ylim(0.0, 1.1)
+    ax.set_xlabel(f"{base.output_name} [{_unit(base.output_unit)}]")
+    ax.set_ylabel("membership μ [1]")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
+    _label_ticks(ax, base)
+
+
+def plot_singletons(
+    layer: TSFuzzyLayer,
+    before: TSFuzzyLayer | None = None,
+    rulebase: RuleBase | None = None,
+    figsize: tuple[float, float] | None = None,
+) -> Figure:
+    """The rules' singletons on the output axis (paper Fig. 12): a stem at each rule's ``c_n``.
+
+    Stems are coloured by the rule's row term (d_obs S, M, L); the top axis marks the 15 output labels at
+    their preset values. With ``before``, the untrained singletons are drawn in a panel above.
+
+    Returns:
+        A Figure with one panel (or two, before above after, sharing the output axis).
+    """
+    base = _rulebase(layer, rulebase)
+    if before is not None:
+        layers = [(before, "singletons before training"), (layer, "singletons after training")]
+    else:
+        layers = [(layer, "singletons")]
+    if before is not None:
+        _rulebase(before, base)
+    fig = Figure(figsize=figsize or (8.0, 2.8 * len(layers)), layout="constrained")
+    axes = fig.subplots(len(layers), 1, squeeze=False, sharex=True)
+    for ax, (lay, title) in zip(axes[:, 0], layers, strict=True):
+        _draw_singletons(ax, lay, base, title)
+    return fig
+
+
+def control_surface(layer: TSFuzzyLayer, base: RuleBase, resolution: int = 91) -> tuple[np.ndarray, ...]:
+    """theta_rep on a grid over the universes of the column input (theta_obs) and row input (d_obs).
+
+    Returns:
+        ``(xs (R,), ys (R,), z (R, R))``: grid of the column input, of the row input, and the output in the
+        output's unit with ``z[i, j]`` at ``(xs[j], ys[i])``.
+    """
+    cx, rx = base.inputs[base.column_input], base.inputs[base.row_input]
+    xs = np.linspace(*cx.universe, resolution)
+    ys = np.linspace(*rx.universe, resolution)
+    gx, gy = np.meshgrid(xs, ys)  # (R, R) each
+    grid = np.zeros((gx.size, layer.n_inputs))  # (R*R, M)
+    grid[:, base.column_input] = gx.ravel()
+    grid[:, base.row_input] = gy.ravel()
+    with torch.no_grad():
+        out = layer(torch.as_tensor(grid, dtype=layer.centres.dtype, device=layer.centres.device))  # (R*R, 1)
+    return xs, ys, out[:, 0].to("cpu", torch.float64).numpy().reshape(gx.shape)
+
+
+def plot_control_surface(
+    layer: TSFuzzyLayer,
+    before: TSFuzzyLayer | None = None,
+    rulebase: RuleBase | None = None,
+    resolution: int = 91,
+    figsize: tuple[float, float] | None = None,
+) -> Figure:
+    """The control surface theta_rep(theta_obs, d_obs) as an image over the input universes.
+
+    A diverging colour map, symmetric about 0 over the output universe (red: turn clockwise/right, blue:
+    counter-clockwise/left), with a colour bar in the output's unit; the rule centres are marked. With
+    ``before``, the untrained surface is drawn on the left with the same colour scale.
+    """
+    base = _rulebase(layer, rulebase)
+    layers = [(before, "before training"), (layer, "after training")] if before is not None else [(layer, "")]
+    if before is not None:
+        _rulebase(before, base)
+    cx, rx = base.inputs[base.column_input], base.inputs[base.row_input]
+    vmax = max(abs(v) for v in base.output_universe)
+    fig = Figure(figsize=figsize or (4.6 * len(layers) + 0.8, 3.4), layout="constrained")
+    axes = fig.subplots(1, len(layers), squeeze=False)[0]
+    mesh = None
+    for ax, (lay, when) in zip(axes, layers, strict=True):
+        xs, ys, z = control_surface(lay, base, resolution)
+        mesh = ax.pcolormesh(xs, ys, z, cmap="RdBu_r", vmin=-vmax, vmax=vmax, shading="auto")
+        centres, _, _ = _params(lay)
+        ax.plot(centres[:, base.column_input], centres[:, base.row_input], "k+", ms=5, label="rule centres")
+        ax.set_xlim(*cx.universe)
+        ax.set_ylim(*rx.universe)
+        ax.set_xlabel(f"{cx.name} [{_unit(cx.unit)}]  (negative = obstacle on the left)")
+        ax.set_ylabel(f"{rx.name} [{_unit(rx.unit)}]")
+        ax.set_title(f"control surface {base.output_name}" + (f" — {when}" if when else ""), fontsize=9)
+        ax.legend(fontsize=6, loc="upper right", framealpha=0.7)
+    cbar = fig.colorbar(mesh, ax=list(axes), shrink=0.9)
+    cbar.set_label(f"{base.output_name} [{_unit(base.output_unit)}]  (positive = turn right)")
+    return fig
