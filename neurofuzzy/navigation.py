@@ -46,6 +46,8 @@ class RobotConfig:
     ``max_steps``          steps    a run that has not arrived after this many steps times out
     ``sensor_range``       units    the obstacle is seen when d_obs <= sensor_range ...
     ``field_of_view_deg``  deg      ... and abs(theta_obs) <= field_of_view_deg
+    ``robot_radius``       units    footprint radius around the reference point: the simulator
+                                    reports a collision when d_obs < robot_radius (0: the point)
     =====================  =======  ============================================================
     """
 
@@ -58,6 +60,7 @@ class RobotConfig:
     max_steps: int = 3000
     sensor_range: float = 30.0
     field_of_view_deg: float = 90.0
+    robot_radius: float = 0.0
 
     @property
     def phi_max(self) -> float:

@@ -1,0 +1,303 @@
+"""Batched closed-loop simulation of the paper's car-like robot (eq. 1) with one circular obstacle.
+
+R robots step together as ``(R,)`` tensors, each with its own start, target and obstacle (a
+:class:`~neurofuzzy.scenarios.Scenarios`); one robot is R = 1. Device and dtype follow the scenarios.
+
+**State** (per robot, world frame REP 103: x forward, y left, angles counter-clockwise positive)
+
+=========  =====  ======================================================
+name       unit   meaning
+=========  =====  ======================================================
+``x``      units  position of the front-wheel reference point
+``y``      units
+``theta``  rad    heading, kept wrapped into [-pi, pi)
+=========  =====  ======================================================
+
+**Action**: the steering angle ``phi`` (rad, positive = turn left), clipped to ``+-config.phi_max``.
+It comes either from the navigation law (design.md §3, :func:`neurofuzzy.navigation.command`) around a
+repulsive ``controller`` ``(B, 2) -> (B, 1)``, or from a ``steering`` policy ``RobotState -> phi (R,)``.
+
+**Dynamics** (eq. 1, integrated exactly over ``dt`` for the constant ``phi`` of the step)
+
+==============================================================  ================================
+update                                                          note
+==============================================================  ================================
+``omega = v tan(phi) / l``                                      rad/s; v = ``config.speed``,
+                                                                l = ``config.wheelbase``
+``theta' = theta + omega dt``                                   then wrapped into [-pi, pi)
+``x' = x + v dt cos(theta + omega dt / 2) sinc(omega dt / 2)``  the chord of the arc of radius
+``y' = y + v dt sin(theta + omega dt / 2) sinc(omega dt / 2)``  l / tan(phi); sinc(u) = sin(u)/u,
+                                                                so phi = 0 is the straight line
+==============================================================  ================================
+
+Every step moves a running robot by exactly ``v dt`` along its path (``path_length`` adds ``v dt``).
+
+**Step order** (one call of :meth:`BatchRobots.step`, row t of a recorded trajectory):
+
+1. at pose t the policy commands ``phi_t`` (clipped to ``+-phi_max``);
+2. every running robot integrates ``phi_t`` over ``dt`` to pose t+1 (ended robots do not move);
+3. at pose t+1: **collision** if ``d_obs < config.robot_radius`` (the reference point, or a disc footprint of
+   that radius, is inside the obstacle), else **goal** if the distance to the target is
+   ``<= config.goal_tolerance``, else **timeout** if the robot has now taken ``config.max_steps`` steps.
+
+Before the first step the start pose is checked the same way (a start already within the goal tolerance ends
+as GOAL with 0 steps). The loop stops when every robot has ended.
+
+**Termination**
+
+===============  =====================================================================
+outcome          condition (checked after moving, in this order)
+===============  =====================================================================
+``COLLISION``    d_obs < ``robot_radius`` (d_obs: distance to the obstacle surface)
+``GOAL``         distance to the target <= ``goal_tolerance``
+``TIMEOUT``      ``max_steps`` steps taken
+===============  =====================================================================
+
+There is no drawing here; see :mod:`neurofuzzy.plots.workspace`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from enum import IntEnum
+from typing import NamedTuple
+
+import torch
+
+from neurofuzzy.navigation import RepulsiveController, RobotConfig, command, perceive, wrap_angle
+from neurofuzzy.scenarios import Scenarios
+
+#: The default constants (a frozen dataclass, shared).
+DEFAULT_CONFIG = RobotConfig()
+
+
+class Outcome(IntEnum):
+    """How a robot's run ended (stored as int8 in the result tensors)."""
+
+    RUNNING = 0
+    GOAL = 1
+    COLLISION = 2
+    TIMEOUT = 3
+
+
+class RobotState(NamedTuple):
+    """What a steering policy sees: the pose and the scenario, each ``(R,)`` (units, rad, world frame)."""
+
+    x: torch.Tensor
+    y: torch.Tensor
+    theta: torch.Tensor
+    goal_x: torch.Tensor
+    goal_y: torch.Tensor
+    obstacle_x: torch.Tensor
+    obstacle_y: torch.Tensor
+    obstacle_r: torch.Tensor
+
+
+#: A steering policy: ``RobotState`` -> phi ``(R,)`` in rad (the simulator clips it to +-phi_max).
+SteeringPolicy = Callable[[RobotState], torch.Tensor]
+
+
+class Trajectory(NamedTuple):
+    """A recorded run, every field ``(T+1, R)`` (``t`` is ``(T+1,)``).
+
+    Row t is the pose *before* step t and what the law saw and commanded there; row t+1 is the pose after
+    integrating ``phi[t]`` over ``dt`` — exactly a drive file's rows (design.md §4). ``active[t]`` is True
+    when the robot was still running at row t, i.e. ``phi[t]`` was applied; a robot that ended after k steps
+    has ``active`` rows 0..k-1 and its final pose in row k (and, frozen, in every later row). On inactive rows
+    ``phi`` etc. are what the policy would command at the frozen pose (not applied). T is the number of steps
+    the longest run took.
+
+    ===============  =====  =========================================================
+    field            unit   meaning
+    ===============  =====  =========================================================
+    ``t``            s      time of the row, t * dt
+    ``x, y, theta``  units  pose of the reference point (theta in rad, wrapped)
+    ``phi``          rad    steering commanded at this pose (clipped)
+    ``theta_obs``    deg    obstacle bearing, fuzzy convention (negative = left)
+    ``d_obs``        units  distance to the obstacle surface
+    ``theta_rep``    deg    repulsive angle (0 where unseen; NaN for a steering policy)
+    ``seen``         bool   obstacle within sensor range and field of view
+    ``active``       bool   the robot was running at this row
+    ===============  =====  =========================================================
+    """
+
+    t: torch.Tensor
+    x: torch.Tensor
+    y: torch.Tensor
+    theta: torch.Tensor
+    phi: torch.Tensor
+    theta_obs: torch.Tensor
+    d_obs: torch.Tensor
+    theta_rep: torch.Tensor
+    seen: torch.Tensor
+    active: torch.Tensor
+
+
+class SimulationResult(NamedTuple):
+    """Per-robot summary of a run, each ``(R,)``.
+
+    ====================  ======  ===================================================================
+    field                 unit    meaning
+    ====================  ======  ===================================================================
+    ``outcome``           --      :class:`Outcome` as int8
+    ``steps``             steps   steps taken (time = steps * dt)
+    ``path_length``       units   distance driven, steps * v * dt
+    ``min_clearance``     units   smallest d_obs - robot_radius over every pose of the run (start included);
+                                  negative after a collision
+    ``steering_effort``   deg     mean abs(phi) over the steps taken (0 for a run of 0 steps)
+    ``trajectory``        --      a :class:`Trajectory` when ``record=True``, else None
+    ====================  ======  ===================================================================
+    """
+
+    outcome: torch.Tensor
+    steps: torch.Tensor
+    path_length: torch.Tensor
+    min_clearance: torch.Tensor
+    steering_effort: torch.Tensor
+    trajectory: Trajectory | None = None
+
+
+def integrate(
+    x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor, phi: torch.Tensor, config: RobotConfig
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Exact solution of eq. 1 over ``config.dt`` for constant ``phi``, all ``(R,)``: (x', y', theta')."""
+    step = config.speed * config.dt  # arc length, units
+    turn = step * torch.tan(phi) / config.wheelbase  # omega * dt, rad
+    half = 0.5 * turn
+    chord = step * torch.sinc(half / math.pi)  # torch.sinc is sin(pi u)/(pi u)
+    mid = theta + half
+    return x + chord * torch.cos(mid), y + chord * torch.sin(mid), wrap_angle(theta + turn)
+
+
+class BatchRobots:
+    """R robots of one :class:`Scenarios`: :meth:`reset`, then :meth:`step` with each phi.
+
+    Attributes (all ``(R,)``): ``x, y, theta``, ``outcome`` (int8 :class:`Outcome`), ``steps``,
+    ``min_clearance``, ``abs_phi_sum`` (rad, sum over steps taken), ``active`` (bool).
+    """
+
+    def __init__(self, config: RobotConfig = DEFAULT_CONFIG) -> None:
+        self.config = config
+
+    def reset(self, scenarios: Scenarios) -> RobotState:
+        """Put every robot at its start and check the start pose; returns the state."""
+        s = scenarios
+        self.scenarios = s
+        self.x, self.y, self.theta = s.start_x.clone(), s.start_y.clone(), wrap_angle(s.start_theta.clone())
+        self.outcome = torch.zeros(len(s), dtype=torch.int8, device=s.start_x.device)
+        self.steps = torch.zeros(len(s), dtype=torch.long, device=s.start_x.device)
+        self.abs_phi_sum = torch.zeros_like(self.x)
+        self.min_clearance = torch.full_like(self.x, math.inf)
+        self._check(torch.ones_like(self.outcome, dtype=torch.bool))
+        return self.state()
+
+    def state(self) -> RobotState:
+        s = self.scenarios
+        return RobotState(
+            self.x, self.y, self.theta, s.goal_x, s.goal_y, s.obstacle_x, s.obstacle_y, s.obstacle_r
+        )
+
+    @property
+    def active(self) -> torch.Tensor:
+        return self.outcome == Outcome.RUNNING
+
+    def _check(self, moved: torch.Tensor) -> None:
+        """Termination at the current pose for the robots in ``moved``: collision, then goal, then timeout."""
+        s, c = self.scenarios, self.config
+        clearance = torch.hypot(s.obstacle_x - self.x, s.obstacle_y - self.y) - s.obstacle_r - c.robot_radius
+        self.min_clearance = torch.where(
+            moved, torch.minimum(self.min_clearance, clearance), self.min_clearance
+        )
+        at_goal = torch.hypot(s.goal_x - self.x, s.goal_y - self.y) <= c.goal_tolerance
+        new = torch.where(
+            clearance < 0,
+            Outcome.COLLISION,
+            torch.where(at_goal, Outcome.GOAL, torch.where(self.steps >= c.max_steps, Outcome.TIMEOUT, 0)),
+        ).to(torch.int8)
+        self.outcome = torch.where(moved, new, self.outcome)
+
+    def step(self, phi: torch.Tensor) -> RobotState:
+        """Clip ``phi`` (rad, ``(R,)``), move the running robots over ``dt``, then check termination."""
+        c = self.config
+        moving = self.active
+        phi = phi.to(self.x.dtype).clamp(-c.phi_max, c.phi_max)
+        nx, ny, nt = integrate(self.x, self.y, self.theta, phi, c)
+        self.x = torch.where(moving, nx, self.x)
+        self.y = torch.where(moving, ny, self.y)
+        self.theta = torch.where(moving, nt, self.theta)
+        self.steps = self.steps + moving
+        self.abs_phi_sum = self.abs_phi_sum + torch.where(moving, phi.abs(), 0.0)
+        self._check(moving)
+        return self.state()
+
+    def result(self, trajectory: Trajectory | None = None) -> SimulationResult:
+        c = self.config
+        steps_f = self.steps.to(self.x.dtype)
+        effort = torch.rad2deg(self.abs_phi_sum / steps_f.clamp_min(1.0))
+        return SimulationResult(
+            self.outcome, self.steps, steps_f * (c.speed * c.dt), self.min_clearance, effort, trajectory
+        )
+
+
+#: How many steps run between checks whether every robot has ended (a host sync).
+CHECK_EVERY = 32
+
+
+def simulate(
+    scenarios: Scenarios,
+    controller: RepulsiveController | None = None,
+    *,
+    steering: SteeringPolicy | None = None,
+    config: RobotConfig = DEFAULT_CONFIG,
+    record: bool = False,
+) -> SimulationResult:
+    """Drive every scenario to its end (goal, collision or timeout) and summarise each run.
+
+    Args:
+        scenarios: R scenarios; the simulation runs on their device and in their dtype.
+        controller: a repulsive controller ``(B, 2) -> (B, 1)`` (e.g. a ``TSFuzzyLayer``), driven through the
+            navigation law :func:`neurofuzzy.navigation.command`.
+        steering: instead of ``controller``, a policy ``RobotState -> phi (R,)`` in rad.
+        config: the robot and the law's constants.
+        record: also return the :class:`Trajectory`.
+
+    Exactly one of ``controller`` and ``steering`` must be given. Policies are called on all R robots every
+    step (ended robots included; their commands are not applied).
+    """
+    if (controller is None) == (steering is None):
+        raise ValueError("give exactly one of controller or steering")
+    robots = BatchRobots(config)
+    state = robots.reset(scenarios)
+    rows: list[tuple[torch.Tensor, ...]] = []
+
+    def policy(st: RobotState) -> tuple[torch.Tensor, ...]:
+        if controller is not None:
+            cmd = command(controller, *st, config)
+            return cmd.phi, cmd.theta_obs, cmd.d_obs, cmd.theta_rep, cmd.seen
+        phi = torch.as_tensor(steering(st), dtype=st.x.dtype, device=st.x.device).reshape(st.x.shape)
+        phi = phi.clamp(-config.phi_max, config.phi_max)
+        if not record:
+            return (phi,)
+        p = perceive(st.x, st.y, st.theta, st.obstacle_x, st.obstacle_y, st.obstacle_r, config)
+        return phi, p.theta_obs, p.d_obs, torch.full_like(phi, math.nan), p.seen
+
+    n = 0
+    while n < config.max_steps:
+        if n % CHECK_EVERY == 0 and not bool(robots.active.any()):
+            break
+        out = policy(state)
+        if record:
+            rows.append((state.x, state.y, state.theta, *out, robots.active))
+        state = robots.step(out[0])
+        n += 1
+
+    trajectory = None
+    if record:
+        out = policy(state)
+        rows.append((state.x, state.y, state.theta, *out, robots.active))
+        last = int(robots.steps.max()) if len(scenarios) else 0
+        cols = [torch.stack(col)[: last + 1] for col in zip(*rows, strict=True)]  # each (T+1, R)
+        t = torch.arange(last + 1, dtype=scenarios.start_x.dtype, device=scenarios.start_x.device) * config.dt
+        trajectory = Trajectory(t, *cols)
+    return robots.result(trajectory)
