@@ -84,14 +84,20 @@ class TSFuzzyLayer(nn.Module):
         """Raise every width below the floor up to it, in place (call after each parameter update)."""
         self.widths.clamp_(min=self.width_floor)
 
-    def log_firing(self, x: torch.Tensor) -> torch.Tensor:
-        """Log firing strengths log u_n = -sum_m (x_m - a_nm)^2 / (2 b_nm^2).
+    def differences(self, x: torch.Tensor) -> torch.Tensor:
+        """Distances of the inputs from every rule's centres, x_m - a_nm: ``(B, M) -> (B, N, M)``.
 
-        Shape: ``(B, M) -> (B, N)``.
+        ``x`` is moved to the layer's device and dtype and clipped to +-:data:`INPUT_LIMIT` first.
         """
-        x = self._as_input(x)
-        z = (x.unsqueeze(1) - self.centres) / self.widths  # (B, N, M)
-        return -0.5 * z.square().sum(dim=-1)  # (B, N)
+        return self.prepare_input(x).unsqueeze(1) - self.centres  # (B, N, M)
+
+    def log_firing(self, x: torch.Tensor) -> torch.Tensor:
+        """Log firing strengths log u_n = -sum_m (x_m - a_nm)^2 / (2 b_nm^2): ``(B, M) -> (B, N)``."""
+        return self.log_firing_from_differences(self.differences(x))
+
+    def log_firing_from_differences(self, diff: torch.Tensor) -> torch.Tensor:
+        """Log firing strengths from :meth:`differences`: ``(B, N, M) -> (B, N)``."""
+        return -0.5 * (diff / self.widths).square().sum(dim=-1)
 
     def firing_strengths(self, x: torch.Tensor) -> torch.Tensor:
         """Normalised firing strengths w_n = u_n / sum_n u_n, computed as a softmax of log u.
@@ -103,7 +109,8 @@ class TSFuzzyLayer(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.firing_strengths(x) @ self.singletons  # (B, N) @ (N, K) -> (B, K)
 
-    def _as_input(self, x: torch.Tensor) -> torch.Tensor:
+    def prepare_input(self, x: torch.Tensor) -> torch.Tensor:
+        """Check the shape ``(B, M)``, move to the layer's device and dtype, clip to +-INPUT_LIMIT."""
         if x.dim() != 2 or x.shape[1] != self.n_inputs:
             raise ValueError(f"expected input of shape (B, {self.n_inputs}), got {tuple(x.shape)}")
         x = x.to(device=self.centres.device, dtype=self.centres.dtype)

@@ -1,0 +1,289 @@
+"""One trainer, two gradient sources (design.md §7): the paper's eq. 17 or autograd, and Jang's hybrid rule.
+
+Both sources fill ``p.grad`` — autograd by ``loss.backward()``, the paper's rule by writing eq. 17 into
+``p.grad`` under ``no_grad`` — so one ``optimizer.step()`` loop serves both. With ``method="manual"`` the
+optimiser is plain SGD with one parameter group per Gamma (centres, widths, singletons): exactly eq. 14–16.
+``method="hybrid"`` solves the singletons by (ridge-regularised) least squares on the normalised firing
+strengths at the start of every epoch, then steps centres and widths by eq. 14–15.
+
+Like MATLAB's ``anfis`` with checking data, the trainer keeps the parameters of the epoch with the lowest
+validation loss, stops early after ``patience`` epochs without improvement, and (manual/hybrid, optional)
+adapts the step size by Jang's rule: x1.1 after four decreases of the training loss in a row, x0.9 after two
+up-down oscillations (the count restarts after each change).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Iterable
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal, NamedTuple
+
+import torch
+
+from neurofuzzy.equations import manual_gradients, weighted_loss
+from neurofuzzy.layer import TSFuzzyLayer
+
+Method = Literal["manual", "autograd", "hybrid"]
+GROUPS = ("centres", "widths", "singletons")
+
+
+class TrainingData(NamedTuple):
+    """Samples for the repulsive controller: inputs ``(S, 2)`` [theta_obs deg, d_obs units], targets ``(S, 1)``
+    theta_rep deg, optional sample weights ``(S,)``."""
+
+    inputs: torch.Tensor
+    targets: torch.Tensor
+    weights: torch.Tensor | None = None
+
+    def __len__(self) -> int:
+        return self.inputs.shape[0]
+
+    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> TrainingData:
+        w = None if self.weights is None else self.weights.to(device=device, dtype=dtype)
+        return TrainingData(self.inputs.to(device=device, dtype=dtype), self.targets.to(device=device, dtype=dtype), w)
+
+    def subset(self, index: torch.Tensor) -> TrainingData:
+        w = None if self.weights is None else self.weights[index]
+        return TrainingData(self.inputs[index], self.targets[index], w)
+
+    @staticmethod
+    def concat(parts: Iterable[TrainingData]) -> TrainingData:
+        parts = list(parts)
+        if any(p.weights is not None for p in parts):
+            ws = [p.weights if p.weights is not None else torch.ones(len(p), dtype=p.inputs.dtype) for p in parts]
+            weights = torch.cat(ws)
+        else:
+            weights = None
+        return TrainingData(torch.cat([p.inputs for p in parts]), torch.cat([p.targets for p in parts]), weights)
+
+
+@dataclass
+class TrainConfig:
+    """Settings of one fit; every field is a plain number or string so it can be saved with a checkpoint."""
+
+    method: Method = "autograd"
+    epochs: int = 100
+    batch_size: int = 512
+    lr: float = 0.5  # autograd optimiser learning rate (parameters are in degrees / units)
+    optimizer: str = "Adam"  # any torch.optim class, for method="autograd"
+    gamma_a: float = 0.05  # eq. 14, centres (manual, hybrid)
+    gamma_b: float = 0.02  # eq. 15, widths (manual, hybrid)
+    gamma_c: float = 0.5  # eq. 16, singletons (manual)
+    step_adaptation: bool = False  # Jang's step-size rule (manual, hybrid)
+    patience: int = 20  # early stopping: epochs without a better validation loss
+    ridge: float = 1e-6  # hybrid least squares: pull towards the current singletons, relative to the data
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in ("manual", "autograd", "hybrid"):
+            raise ValueError(f"method must be 'manual', 'autograd' or 'hybrid', got {self.method!r}")
+        if self.batch_size < 1 or self.epochs < 0 or self.patience < 1:
+            raise ValueError("batch_size and patience must be >= 1 and epochs >= 0")
+
+
+@dataclass
+class TrainerState:
+    """Everything that changes while training, so a checkpoint can resume a run exactly."""
+
+    epoch: int = 0  # epochs done in this fit
+    global_epoch: int = 0  # epochs done over all fits of this trainer (aggregation rounds)
+    best_val_loss: float = math.inf
+    best_epoch: int = -1
+    best_parameters: dict[str, torch.Tensor] | None = None
+    epochs_since_best: int = 0
+    step_scale: float = 1.0
+    losses_since_adaptation: list[float] = field(default_factory=list)
+    stopped_early: bool = False
+    history: list[dict[str, float]] = field(default_factory=list)
+
+
+def make_optimizer(layer: TSFuzzyLayer, config: TrainConfig) -> torch.optim.Optimizer:
+    """SGD with one group per Gamma for manual/hybrid (eq. 14–16); ``torch.optim.<optimizer>`` for autograd."""
+    params = [layer.centres, layer.widths, layer.singletons]
+    if config.method == "autograd":
+        cls = getattr(torch.optim, config.optimizer, None)
+        if not (isinstance(cls, type) and issubclass(cls, torch.optim.Optimizer)):
+            raise ValueError(f"unknown torch.optim optimiser {config.optimizer!r}")
+        return cls([{"params": [p], "name": g} for p, g in zip(params, GROUPS, strict=True)], lr=config.lr)
+    gammas = (config.gamma_a, config.gamma_b, 0.0 if config.method == "hybrid" else config.gamma_c)
+    return torch.optim.SGD(
+        [{"params": [p], "lr": lr, "name": g, "base_lr": lr} for p, g, lr in zip(params, GROUPS, gammas, strict=True)]
+    )
+
+
+@torch.no_grad()
+def evaluate_loss(layer: TSFuzzyLayer, data: TrainingData, chunk: int = 65536) -> tuple[float, float]:
+    """Weighted loss V and unweighted RMSE (degrees) of the layer on ``data``, in chunks."""
+    if len(data) == 0:
+        return math.nan, math.nan
+    loss_sum, sq_sum = 0.0, 0.0
+    for start in range(0, len(data), chunk):
+        part = data.subset(slice(start, start + chunk))
+        y = layer(part.inputs)
+        target = part.targets.to(y)
+        loss_sum += float(weighted_loss(y, target, part.weights)) * len(part)
+        sq_sum += float((y - target).square().sum())
+    return loss_sum / len(data), math.sqrt(sq_sum / (len(data) * layer.n_outputs))
+
+
+@torch.no_grad()
+def least_squares_singletons(layer: TSFuzzyLayer, data: TrainingData, ridge: float = 1e-6) -> torch.Tensor:
+    """Singletons minimising the weighted squared error for fixed antecedents: ``(N, K)``.
+
+    Solves (Phi^T W Phi + lam I) c = Phi^T W y_d + lam c_now, with lam = ridge * trace(Phi^T W Phi) / N, so a rule
+    that no sample fires keeps its current singleton instead of making the system singular.
+    """
+    phi = layer.firing_strengths(data.inputs)  # (S, N)
+    y = data.targets.to(phi)
+    w = torch.ones(len(data), dtype=phi.dtype, device=phi.device) if data.weights is None else data.weights.to(phi)
+    gram = phi.T @ (phi * w.unsqueeze(1))  # (N, N)
+    rhs = phi.T @ (y * w.unsqueeze(1))  # (N, K)
+    lam = ridge * float(gram.diagonal().sum()) / layer.n_rules + torch.finfo(phi.dtype).tiny
+    eye = torch.eye(layer.n_rules, dtype=phi.dtype, device=phi.device)
+    return torch.linalg.solve(gram + lam * eye, rhs + lam * layer.singletons)
+
+
+class Trainer:
+    """Fits a :class:`TSFuzzyLayer` to samples with the chosen gradient source.
+
+    Args:
+        layer: the layer to train, in place.
+        config: a :class:`TrainConfig`.
+        callbacks: objects with ``on_epoch_end(epoch, layer, scalars)`` (see ``neurofuzzy.tensorboard``).
+    """
+
+    def __init__(self, layer: TSFuzzyLayer, config: TrainConfig, callbacks: Iterable[Any] = ()) -> None:
+        self.layer, self.config = layer, config
+        self.callbacks = list(callbacks)
+        self.optimizer = make_optimizer(layer, config)
+        self.state = TrainerState()
+
+    # --- gradient sources --------------------------------------------------------------------------------
+
+    def fill_gradients(self, batch: TrainingData) -> float:
+        """Write dV/dz of the batch into every ``p.grad``; return the batch loss V."""
+        layer = self.layer
+        if self.config.method == "autograd":
+            self.optimizer.zero_grad(set_to_none=False)
+            loss = weighted_loss(layer(batch.inputs), batch.targets.to(layer.singletons), batch.weights)
+            loss.backward()
+            return float(loss)
+        with torch.no_grad():
+            grads = manual_gradients(layer, batch.inputs, batch.targets, batch.weights)
+            for p, g in zip((layer.centres, layer.widths, layer.singletons), grads, strict=True):
+                p.grad = g
+            loss = weighted_loss(layer(batch.inputs), batch.targets.to(layer.singletons), batch.weights)
+        return float(loss)
+
+    # --- one epoch ---------------------------------------------------------------------------------------
+
+    def train_epoch(self, data: TrainingData) -> dict[str, float]:
+        """One pass over ``data`` in shuffled mini-batches; returns per-group gradient norms (RMS over batches)."""
+        cfg, layer = self.config, self.layer
+        if cfg.method == "hybrid":
+            with torch.no_grad():
+                layer.singletons.copy_(least_squares_singletons(layer, data, cfg.ridge))
+        generator = torch.Generator().manual_seed(cfg.seed * 1_000_003 + self.state.global_epoch)
+        order = torch.randperm(len(data), generator=generator).to(data.inputs.device)
+        grad_sq = dict.fromkeys(GROUPS, 0.0)
+        n_batches = 0
+        for start in range(0, len(data), cfg.batch_size):
+            self.fill_gradients(data.subset(order[start : start + cfg.batch_size]))
+            for g, p in zip(GROUPS, (layer.centres, layer.widths, layer.singletons), strict=True):
+                grad_sq[g] += float(p.grad.square().sum())
+            self.optimizer.step()
+            layer.clamp_widths_()
+            n_batches += 1
+        return {f"grad_norm/{g}": math.sqrt(v / max(n_batches, 1)) for g, v in grad_sq.items()}
+
+    def _adapt_step_size(self, train_loss: float) -> None:
+        """Jang's rule on the training loss (manual and hybrid methods only)."""
+        st = self.state
+        st.losses_since_adaptation.append(train_loss)
+        e = st.losses_since_adaptation
+        if len(e) < 5:
+            return
+        d = [b - a for a, b in zip(e[-5:-1], e[-4:], strict=True)]
+        if all(x < 0 for x in d):
+            factor = 1.1
+        elif d[0] > 0 and d[1] < 0 and d[2] > 0 and d[3] < 0:
+            factor = 0.9
+        else:
+            return
+        st.step_scale *= factor
+        for group in self.optimizer.param_groups:
+            group["lr"] = group["base_lr"] * st.step_scale
+        st.losses_since_adaptation = [train_loss]
+
+    # --- the loop ----------------------------------------------------------------------------------------
+
+    def fit(self, train: TrainingData, val: TrainingData | None = None, epochs: int | None = None) -> TrainerState:
+        """Train for ``epochs`` (default ``config.epochs``) more epochs, or until early stopping.
+
+        The layer ends with the parameters of the best validation epoch (of the last epoch without ``val``).
+        May be called again (e.g. after adding aggregated data): it continues from ``self.state``.
+        """
+        cfg, st = self.config, self.state
+        target_epochs = cfg.epochs if epochs is None else epochs
+        while st.epoch < target_epochs and not st.stopped_early:
+            grad_norms = self.train_epoch(train)
+            train_loss, train_rmse = evaluate_loss(self.layer, train)
+            val_loss, val_rmse = evaluate_loss(self.layer, val) if val is not None else (train_loss, train_rmse)
+            st.epoch += 1
+            st.global_epoch += 1
+            if cfg.step_adaptation and cfg.method != "autograd":
+                self._adapt_step_size(train_loss)
+            if val_loss < st.best_val_loss:
+                st.best_val_loss, st.best_epoch, st.epochs_since_best = val_loss, st.global_epoch, 0
+                st.best_parameters = {k: v.detach().clone() for k, v in self.layer.state_dict().items()}
+            else:
+                st.epochs_since_best += 1
+                st.stopped_early = st.epochs_since_best >= cfg.patience
+            scalars = {
+                "loss/train": train_loss,
+                "loss/val": val_loss,
+                "rmse_deg/train": train_rmse,
+                "rmse_deg/val": val_rmse,
+                **{f"lr/{g['name']}": g["lr"] for g in self.optimizer.param_groups},
+                **grad_norms,
+            }
+            st.history.append({"epoch": st.global_epoch, **scalars})
+            for cb in self.callbacks:
+                cb.on_epoch_end(st.global_epoch, self.layer, scalars)
+            self.on_epoch_done()
+        self.restore_best()
+        return st
+
+    def on_epoch_done(self) -> None:
+        """Hook run after every epoch (the pipeline checkpoints here)."""
+
+    def restore_best(self) -> None:
+        if self.state.best_parameters is not None:
+            self.layer.load_state_dict(self.state.best_parameters)
+
+    def new_fit(self) -> None:
+        """Start a new fit (e.g. the next aggregation round): fresh epoch count, patience and best-so-far."""
+        self.state = TrainerState(
+            global_epoch=self.state.global_epoch, step_scale=self.state.step_scale, history=self.state.history
+        )
+
+    # --- checkpoints -------------------------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        """Model, optimiser, config and trainer state: only tensors, numbers, strings, lists and dicts, so it
+        loads with ``torch.load(weights_only=True)``."""
+        st = asdict(self.state)
+        st["best_parameters"] = copy.copy(self.state.best_parameters)
+        return {
+            "model": self.layer.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "config": asdict(self.config),
+            "trainer": st,
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.layer.load_state_dict(state["model"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.state = TrainerState(**state["trainer"])

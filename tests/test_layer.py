@@ -1,0 +1,84 @@
+import math
+
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from neurofuzzy.equations import manual_gradients, weighted_loss
+from neurofuzzy.layer import TSFuzzyLayer, crossing_width
+
+
+def random_layer(n_inputs=2, n_rules=21, n_outputs=1, seed=0, dtype=torch.float64):
+    torch.manual_seed(seed)
+    layer = TSFuzzyLayer(n_inputs, n_rules, n_outputs, dtype=dtype)
+    with torch.no_grad():
+        layer.centres.uniform_(-50, 50)
+        layer.widths.uniform_(2, 20)
+        layer.singletons.uniform_(-135, 135)
+    return layer
+
+
+def test_shapes_and_parameters():
+    layer = TSFuzzyLayer(3, 5, 2)
+    assert layer.centres.shape == (5, 3) and layer.widths.shape == (5, 3) and layer.singletons.shape == (5, 2)
+    assert sum(p.numel() for p in layer.parameters()) == 2 * 5 * 3 + 2 * 5
+    x = torch.randn(7, 3)
+    assert layer(x).shape == (7, 2)
+    w = layer.firing_strengths(x)
+    assert w.shape == (7, 5)
+    torch.testing.assert_close(w.sum(-1), torch.ones(7))
+
+
+def test_matches_direct_formula():
+    """Height defuzzification of products of Gaussians, written out directly with math.exp."""
+    layer = random_layer(n_rules=4, seed=1)
+    x = torch.tensor([[3.0, -7.0], [10.0, 12.0]], dtype=torch.float64)
+    a, b, c = layer.centres.tolist(), layer.widths.tolist(), layer.singletons.tolist()
+    for row, y in zip(x.tolist(), layer(x).detach().tolist(), strict=True):
+        u = [math.prod(math.exp(-((row[m] - a[n][m]) ** 2) / (2 * b[n][m] ** 2)) for m in range(2)) for n in range(4)]
+        expected = sum(u[n] * c[n][0] for n in range(4)) / sum(u)
+        assert y[0] == pytest.approx(expected, rel=1e-12)
+
+
+def test_device_and_dtype_follow_the_module():
+    layer = TSFuzzyLayer(2, 3, 1, dtype=torch.float64)
+    y = layer(torch.zeros(4, 2, dtype=torch.float32))
+    assert y.dtype == torch.float64
+
+
+def test_rejects_bad_shapes():
+    with pytest.raises(ValueError, match=r"\(B, 2\)"):
+        TSFuzzyLayer(2, 3, 1)(torch.zeros(4, 3))
+
+
+def test_width_floor_applied():
+    layer = TSFuzzyLayer(2, 3, 1, width_floor=0.25)
+    with torch.no_grad():
+        layer.widths.fill_(-1.0)
+    layer.clamp_widths_()
+    assert torch.all(layer.widths == 0.25)
+
+
+def test_crossing_width_gives_half_membership_midway():
+    b = crossing_width(30.0)
+    assert math.exp(-(15.0**2) / (2 * b * b)) == pytest.approx(0.5)
+
+
+extreme = st.floats(min_value=-1e300, max_value=1e300, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(x0=extreme, x1=extreme, dtype=st.sampled_from([torch.float32, torch.float64]))
+def test_extreme_inputs_give_finite_outputs_and_gradients(x0, x1, dtype):
+    layer = random_layer(dtype=dtype)
+    x = torch.tensor([[x0, x1]], dtype=torch.float64)
+    y = layer(x)
+    assert torch.isfinite(y).all()
+    assert torch.isfinite(layer.firing_strengths(x)).all()
+    target = torch.zeros(1, 1, dtype=dtype)
+    weighted_loss(y, target).backward()
+    for p in layer.parameters():
+        assert torch.isfinite(p.grad).all()
+    for g in manual_gradients(layer, x, target):
+        assert torch.isfinite(g).all()
