@@ -1,0 +1,45 @@
+"""``python -m neurofuzzy.export CONTROLLER --to DIR``: write rules.md, rules.csv, controller.fis, controller.fll.
+
+CONTROLLER is a controller file (JSON, as written by ``save_controller`` or ``train.py``) or a ``.fis`` file
+with shared terms laid out like Table 1 (a per-rule ``.fis`` has no preset terms to name rules by).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+from neurofuzzy.controller_file import ControllerFileError, load_controller
+from neurofuzzy.export import export_all
+from neurofuzzy.export.fis import FisFormatError, read_fis
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m neurofuzzy.export", description=__doc__.splitlines()[0])
+    parser.add_argument("controller", type=Path, help="controller file (.json) or .fis")
+    parser.add_argument("--to", type=Path, required=True, metavar="DIR", help="output folder (created)")
+    parser.add_argument("--name", default="neurofuzzy", help="system name inside .fis/.fll (default: %(default)s)")
+    parser.add_argument(
+        "--variant", choices=("auto", "shared", "per-rule"), default="auto",
+        help="term layout of .fis/.fll: shared terms where they still hold (auto), or force one (default: auto)",
+    )
+    args = parser.parse_args(argv)
+    try:
+        if args.controller.suffix.lower() == ".fis":
+            layer = read_fis(args.controller, dtype=torch.float64)
+        else:
+            layer = load_controller(args.controller, dtype=torch.float64)
+        written = export_all(layer, args.to, name=args.name, variant=args.variant)
+    except (ControllerFileError, FisFormatError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    for path in written.values():
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
