@@ -219,12 +219,13 @@ def write_drive(
     obstacle_r: float,
     theta_des: object | None = None,
     extra: Mapping[str, object] | None = None,
-    decimals: int | None = None,
+    decimals: int | Mapping[str, int] | None = None,
 ) -> Path:
     """Write one drive file atomically (temporary name, then rename) and return its path.
 
     Per-step arguments are ``(T,)`` tensors, arrays or sequences (scalars broadcast); ``extra`` adds columns.
-    ``decimals`` rounds every value (``None`` writes full float64 precision, which reads back bit for bit).
+    ``decimals`` rounds every value, or the named columns of a ``{column: decimals}`` mapping (``None`` writes
+    full float64 precision, which reads back bit for bit).
     The drive is validated first, so a bad drive raises :class:`DriveFileError` and nothing is written.
     """
     path = Path(path)
@@ -248,7 +249,7 @@ def write_drive(
     n_rows = max((a.shape[0] for a in arrays.values() if a.ndim == 1), default=1)
     frame = pd.DataFrame({name: np.broadcast_to(a, (n_rows,)) for name, a in arrays.items()})
     if decimals is not None:
-        frame = frame.round(decimals)
+        frame = frame.round(dict(decimals) if isinstance(decimals, Mapping) else decimals)
     _validate(frame, path)
     with atomic_path(path) as tmp:
         frame.to_csv(tmp, index=False)

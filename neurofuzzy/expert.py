@@ -1,0 +1,253 @@
+"""A scripted expert: drives like a careful operator, and says what it would command in any state.
+
+The expert plans, from wherever the robot is, the shortest path to the target around the obstacle inflated by
+a clearance ``margin`` (:func:`neurofuzzy.geometry.tangent_arc_tangent` on ``obstacle_r + robot_radius +
+margin``), and holds a **desired heading** ``theta_des`` along it:
+
+=====================================  =====================================================================
+where the robot is                     theta_des (rad, world frame)
+=====================================  =====================================================================
+the straight line to the target        the direction of the target, theta_att (so theta_rep = 0)
+clears the inflated disc
+outside the inflated disc, blocked     towards the tangent point of the inflated circle on the shorter side:
+                                       ``bearing(C) - turn * asin(rho / d)`` (d: distance to the centre C,
+                                       rho: inflated radius, turn = +1 counter-clockwise around C, -1 cw)
+inside the inflated disc (recovery)    the circle's tangent turned outwards by
+                                       ``beta = min(recovery_gain * (rho - d), pi/2)``:
+                                       ``bearing_from_C + turn * (pi/2 - beta)``
+=====================================  =====================================================================
+
+All three agree where they meet, so theta_des is continuous in the position. The expert steers with the
+robot's own law, ``phi = navigation.steer(theta_des, theta, config)`` — the same proportional steering and
+limit as the fuzzy controller — so its intent is exactly a repulsive angle even where phi saturates:
+``theta_rep = degrees(wrap(theta_att - theta_des))`` (the inverse of :func:`neurofuzzy.navigation.compose`).
+Tracking the plan with the robot's own kinematics (eq. 1, steering limit) is what the simulator does.
+
+Command line (records one drive file per scenario that it completes; see docs/demonstrations.md)::
+
+    python -m neurofuzzy.expert --scenarios data/scenarios/train.csv --out data/demos --count 40 --seed 0
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from neurofuzzy.drives import write_drive
+from neurofuzzy.geometry import tangent_arc_tangent
+from neurofuzzy.navigation import RobotConfig, attraction_angle, steer, wrap_angle
+from neurofuzzy.scenarios import Scenarios, load_scenarios
+from neurofuzzy.simulator import DEFAULT_CONFIG, Outcome, RobotState, SimulationResult, simulate
+
+#: Default clearance margin (units) the expert keeps from the obstacle surface.
+DEFAULT_MARGIN = 2.0
+#: Rounding of the shipped drive files: positions to 1e-4 units, angles to 1e-6 rad (phi to 1e-6 rad moves a
+#: label by at most 1.5e-5 deg; the loader treats |phi| within 1e-6 rad of the limit as saturated).
+DRIVE_DECIMALS = {
+    "t": 6,
+    "x": 4,
+    "y": 4,
+    "theta": 6,
+    "phi": 6,
+    "v": 6,
+    "goal_x": 4,
+    "goal_y": 4,
+    "obstacle_x": 4,
+    "obstacle_y": 4,
+    "obstacle_r": 4,
+    "theta_des": 6,
+}
+#: Default recovery gain (rad per unit of depth inside the inflated disc).
+DEFAULT_RECOVERY_GAIN = 0.5
+
+
+@dataclass(frozen=True)
+class ScriptedExpert:
+    """The scripted expert; every method is batched over ``(R,)`` tensors (device and dtype follow them).
+
+    Args:
+        config: the robot (steering gain and limit, footprint radius).
+        margin: clearance (units) kept from the obstacle surface (on top of ``config.robot_radius``).
+        recovery_gain: rad per unit of depth by which the heading turns outwards inside the inflated disc.
+    """
+
+    config: RobotConfig = DEFAULT_CONFIG
+    margin: float = DEFAULT_MARGIN
+    recovery_gain: float = DEFAULT_RECOVERY_GAIN
+
+    def desired_heading(
+        self,
+        x: torch.Tensor,
+        y: torch.Tensor,
+        goal_x: torch.Tensor,
+        goal_y: torch.Tensor,
+        obstacle_x: torch.Tensor,
+        obstacle_y: torch.Tensor,
+        obstacle_r: torch.Tensor,
+    ) -> torch.Tensor:
+        """theta_des ``(R,)``, rad: the heading the expert wants at position ``(x, y)`` (see the module table).
+
+        It depends on the position only, never on the heading.
+        """
+        rho = obstacle_r + self.config.robot_radius + self.margin  # (R,) inflated radius
+        pos = torch.stack([x, y], dim=-1)  # (R, 2)
+        goal = torch.stack([goal_x, goal_y], dim=-1)  # (R, 2)
+        centre = torch.stack([obstacle_x, obstacle_y], dim=-1)  # (R, 2)
+        d = torch.hypot(x - obstacle_x, y - obstacle_y)  # (R,) robot to centre
+        d_goal = torch.hypot(goal_x - obstacle_x, goal_y - obstacle_y)
+        # The planner refuses points inside the disc: plan with a radius that just excludes robot and goal.
+        shrink = 1.0 - 1e-6
+        rho_plan = torch.minimum(rho, torch.minimum(d, d_goal) * shrink)
+        plan = tangent_arc_tangent(pos, goal, centre, rho_plan)
+        theta_att = attraction_angle(x, y, goal_x, goal_y)
+        turn = torch.where(plan.turn == 0, torch.ones_like(plan.turn), plan.turn)
+        to_centre = torch.atan2(obstacle_y - y, obstacle_x - x)  # bearing of C from the robot
+        outside = d > rho
+        alpha = torch.asin((rho / d.clamp_min(torch.finfo(d.dtype).tiny)).clamp(max=1.0))
+        towards_tangent = to_centre - turn * alpha
+        beta = (self.recovery_gain * (rho - d)).clamp(0.0, math.pi / 2)
+        recovery = (to_centre + math.pi) + turn * (math.pi / 2 - beta)
+        around = torch.where(outside, towards_tangent, recovery)
+        return wrap_angle(torch.where(plan.blocked, around, theta_att))
+
+    def heading_for(self, state: RobotState) -> torch.Tensor:
+        """theta_des ``(R,)`` for a simulator :class:`~neurofuzzy.simulator.RobotState`."""
+        return self.desired_heading(
+            state.x, state.y, state.goal_x, state.goal_y, state.obstacle_x, state.obstacle_y, state.obstacle_r
+        )
+
+    def steering(self, state: RobotState) -> torch.Tensor:
+        """phi ``(R,)``, rad: the steering policy for :func:`neurofuzzy.simulator.simulate`."""
+        return steer(self.heading_for(state), state.theta, self.config)
+
+    def theta_rep_label(
+        self,
+        x: torch.Tensor,
+        y: torch.Tensor,
+        theta: torch.Tensor,
+        goal_x: torch.Tensor,
+        goal_y: torch.Tensor,
+        obstacle_x: torch.Tensor,
+        obstacle_y: torch.Tensor,
+        obstacle_r: torch.Tensor,
+    ) -> torch.Tensor:
+        """The repulsive angle ``(R,)`` (deg, positive = clockwise) that makes the navigation law hold the
+        expert's heading from pose ``(x, y, theta)``: ``degrees(wrap(theta_att - theta_des))``.
+
+        Defined in every state, including off the plan and inside the margin; ``theta`` is accepted for the
+        signature of a policy but the label does not depend on it.
+        """
+        del theta
+        theta_des = self.desired_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r)
+        theta_att = attraction_angle(x, y, goal_x, goal_y)
+        return torch.rad2deg(wrap_angle(theta_att - theta_des))
+
+
+def drive(expert: ScriptedExpert, scenarios: Scenarios, config: RobotConfig | None = None) -> SimulationResult:
+    """Simulate every scenario with the expert steering; the trajectory is recorded."""
+    return simulate(scenarios, steering=expert.steering, config=config or expert.config, record=True)
+
+
+def write_drives(
+    expert: ScriptedExpert,
+    scenarios: Scenarios,
+    out_dir: str | os.PathLike,
+    *,
+    decimals: int | Mapping[str, int] | None = DRIVE_DECIMALS,
+    keep_failures: bool = False,
+) -> tuple[SimulationResult, list[Path]]:
+    """Drive ``scenarios`` with the expert and write one drive file per scenario, ``<out_dir>/<id>.csv``.
+
+    Each file is written atomically, with a ``theta_des`` column (the expert's intent, rad). Runs that did not
+    reach the goal are skipped unless ``keep_failures``. Returns the simulation result and the paths written.
+    """
+    config = expert.config
+    result = drive(expert, scenarios, config)
+    traj = result.trajectory
+    assert traj is not None
+    out_dir = Path(out_dir)
+    paths = []
+    for r, ident in enumerate(scenarios.ids):
+        if not keep_failures and int(result.outcome[r]) != Outcome.GOAL:
+            continue
+        rows = traj.active[:, r]  # (T+1,) the steps actually taken
+        x, y, theta, phi = traj.x[rows, r], traj.y[rows, r], traj.theta[rows, r], traj.phi[rows, r]
+        s = scenarios.select(r)
+        theta_des = expert.desired_heading(
+            x,
+            y,
+            *(getattr(s, c).expand_as(x) for c in ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")),
+        )
+        paths.append(
+            write_drive(
+                out_dir / f"{ident}.csv",
+                t=traj.t[rows],
+                x=x,
+                y=y,
+                theta=theta,
+                phi=phi,
+                v=config.speed,
+                goal_x=float(s.goal_x),
+                goal_y=float(s.goal_y),
+                obstacle_x=float(s.obstacle_x),
+                obstacle_y=float(s.obstacle_y),
+                obstacle_r=float(s.obstacle_r),
+                theta_des=theta_des,
+                decimals=decimals,
+            )
+        )
+    return result, paths
+
+
+def seeded_subset(n_total: int, count: int | None, seed: int) -> list[int]:
+    """The documented selection rule: the first ``count`` of ``torch.randperm(n_total)`` seeded with
+    ``seed``, sorted (all rows when ``count`` is None or not smaller than ``n_total``)."""
+    if count is None or count >= n_total:
+        return list(range(n_total))
+    perm = torch.randperm(n_total, generator=torch.Generator().manual_seed(seed))
+    return sorted(perm[:count].tolist())
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m neurofuzzy.expert --scenarios FILE --out DIR``: record the expert's drives."""
+    ap = argparse.ArgumentParser(prog="python -m neurofuzzy.expert", description=main.__doc__)
+    ap.add_argument("--scenarios", required=True, help="scenario CSV (design.md §5)")
+    ap.add_argument("--out", required=True, help="folder for the drive files (one <id>.csv per scenario)")
+    ap.add_argument("--count", type=int, default=None, help="drive only this many scenarios (seeded choice)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the choice of scenarios (default 0)")
+    ap.add_argument("--margin", type=float, default=DEFAULT_MARGIN, help="clearance margin, units")
+    ap.add_argument(
+        "--decimals",
+        type=int,
+        default=None,
+        help="round every value to this many decimals (-1: full; default 4 for positions, 6 for angles)",
+    )
+    ap.add_argument("--keep-failures", action="store_true", help="also write drives that did not arrive")
+    a = ap.parse_args(argv)
+    scenarios = load_scenarios(a.scenarios)
+    picked = seeded_subset(len(scenarios), a.count, a.seed)
+    scenarios = scenarios.select(picked)
+    expert = ScriptedExpert(DEFAULT_CONFIG, margin=a.margin)
+    result, paths = write_drives(
+        expert,
+        scenarios,
+        a.out,
+        decimals=DRIVE_DECIMALS if a.decimals is None else (None if a.decimals < 0 else a.decimals),
+        keep_failures=a.keep_failures,
+    )
+    outcomes = {o.name.lower(): int((result.outcome == o).sum()) for o in Outcome if o != Outcome.RUNNING}
+    print(f"drove {len(scenarios)} scenario(s): {outcomes}; wrote {len(paths)} drive file(s) to {a.out}")
+    skipped = [scenarios.ids[r] for r in range(len(scenarios)) if int(result.outcome[r]) != Outcome.GOAL]
+    if skipped and not a.keep_failures:
+        print(f"not written (did not reach the goal): {', '.join(skipped)}")
+    return 0 if not skipped else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
