@@ -29,6 +29,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from neurofuzzy.controller_file import InputVariable, RuleBase
 from neurofuzzy.layer import TSFuzzyLayer
@@ -36,9 +37,14 @@ from neurofuzzy.layer import TSFuzzyLayer
 #: Fewest grid points used on a universe for the similarity integrals.
 GRID_POINTS = 2001
 #: Grid spacing is at most the smaller width divided by this (so narrow Gaussians are resolved) ...
-POINTS_PER_WIDTH = 20
+POINTS_PER_WIDTH = 100
 #: ... but never more points than this.
 MAX_GRID_POINTS = 200_001
+
+
+def stored(value: float, dtype: torch.dtype) -> float:
+    """``value`` rounded to ``dtype`` and back to float64: a preset number as a layer of that dtype holds it."""
+    return torch.tensor(value, dtype=torch.float64).to(dtype).double().item()
 
 
 def gaussian(x: np.ndarray, centre: float, width: float) -> np.ndarray:
@@ -71,19 +77,26 @@ def jaccard_similarity(
     return float(weights @ np.minimum(a, b)) / union
 
 
-def closest_term(variable: InputVariable, centre: float, width: float) -> tuple[str, float]:
-    """The preset term of ``variable`` most similar to the Gaussian (centre, width), and that similarity."""
+def closest_term(
+    variable: InputVariable, centre: float, width: float, dtype: torch.dtype = torch.float64
+) -> tuple[str, float]:
+    """The preset term of ``variable`` most similar to the Gaussian (centre, width), and that similarity.
+
+    The preset terms are taken as a layer of ``dtype`` stores them.
+    """
     best_name, best = variable.terms[0].name, -1.0
     for term in variable.terms:
-        s = jaccard_similarity(centre, width, term.centre, term.width, variable.universe)
+        s = jaccard_similarity(
+            centre, width, stored(term.centre, dtype), stored(term.width, dtype), variable.universe
+        )
         if s > best:
             best_name, best = term.name, s
     return best_name, best
 
 
-def nearest_label(labels: dict[str, float], value: float) -> str:
-    """The output label whose preset singleton is nearest to ``value`` (ties: the first in order)."""
-    return min(labels, key=lambda name: abs(labels[name] - value))
+def nearest_label(labels: dict[str, float], value: float, dtype: torch.dtype = torch.float64) -> str:
+    """The output label whose preset singleton (as stored in ``dtype``) is nearest to ``value`` (ties: first)."""
+    return min(labels, key=lambda name: abs(stored(labels[name], dtype) - value))
 
 
 @dataclass(frozen=True)
@@ -191,6 +204,7 @@ def extract_rules(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> Extr
     centres = layer.centres.detach().cpu().double().tolist()  # (N, M)
     widths = layer.widths.detach().cpu().double().tolist()  # (N, M)
     singletons = layer.singletons.detach().cpu().double().tolist()  # (N, 1)
+    dtype = layer.centres.dtype
     rows, cols = base.inputs[base.row_input], base.inputs[base.column_input]
     details = []
     for n in range(base.n_rules):
@@ -198,7 +212,7 @@ def extract_rules(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> Extr
         antecedents = []
         for m, variable in enumerate(base.inputs):
             preset = variable.term(started[variable.name])
-            term, similarity = closest_term(variable, centres[n][m], widths[n][m])
+            term, similarity = closest_term(variable, centres[n][m], widths[n][m], dtype)
             antecedents.append(
                 AntecedentDetail(
                     input=variable.name,
@@ -207,13 +221,13 @@ def extract_rules(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> Extr
                     similarity=similarity,
                     centre=centres[n][m],
                     width=widths[n][m],
-                    centre_shift=centres[n][m] - preset.centre,
-                    width_ratio=widths[n][m] / preset.width,
+                    centre_shift=centres[n][m] - stored(preset.centre, dtype),
+                    width_ratio=widths[n][m] / stored(preset.width, dtype),
                 )
             )
         c = singletons[n][0]
         preset_label = base.rule_label(n)
-        label = nearest_label(base.labels, c)
+        label = nearest_label(base.labels, c, dtype)
         details.append(
             RuleDetail(
                 rule=base.rule_name(n),
@@ -224,8 +238,8 @@ def extract_rules(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> Extr
                 preset_label=preset_label,
                 label=label,
                 singleton=c,
-                singleton_shift=c - base.labels[preset_label],
-                label_offset=c - base.labels[label],
+                singleton_shift=c - stored(base.labels[preset_label], dtype),
+                label_offset=c - stored(base.labels[label], dtype),
             )
         )
     n_cols = len(cols.terms)

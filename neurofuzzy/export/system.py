@@ -21,7 +21,7 @@ from typing import Literal
 import torch
 
 from neurofuzzy.controller_file import InputVariable, RuleBase, Term
-from neurofuzzy.extraction import extract_rules
+from neurofuzzy.extraction import extract_rules, stored
 from neurofuzzy.layer import WIDTH_FLOOR, TSFuzzyLayer
 
 Variant = Literal["auto", "shared", "per-rule"]
@@ -70,7 +70,7 @@ class FuzzySystem:
 
 def _fits(value: float, preset: float, dtype: torch.dtype) -> bool:
     """Whether a parameter of the layer still equals its preset value, as stored in the layer's dtype."""
-    return value == torch.tensor(preset, dtype=torch.float64).to(dtype).item()
+    return value == stored(preset, dtype)
 
 
 def describe(layer: TSFuzzyLayer, name: str = "neurofuzzy", variant: Variant = "auto") -> FuzzySystem:
@@ -149,7 +149,7 @@ def describe(layer: TSFuzzyLayer, name: str = "neurofuzzy", variant: Variant = "
     if variant == "shared" and not shared_out:
         raise ValueError(f"output {base.output_name!r} no longer has shared labels (some singleton was tuned)")
     if shared_out and variant != "per-rule":
-        constants = tuple(ConstantTerm(k, _stored(v, dtype)) for k, v in base.labels.items())
+        constants = tuple(ConstantTerm(k, stored(v, dtype)) for k, v in base.labels.items())
         consequents = [labels.index(base.rule_label(n)) for n in range(n_rules)]
     else:
         constants = tuple(
@@ -163,13 +163,9 @@ def describe(layer: TSFuzzyLayer, name: str = "neurofuzzy", variant: Variant = "
     return FuzzySystem(name, tuple(inputs), output, rules)
 
 
-def _stored(value: float, dtype: torch.dtype) -> float:
-    return torch.tensor(value, dtype=torch.float64).to(dtype).double().item()
-
-
 def _stored_term(term: Term, dtype: torch.dtype) -> GaussianTerm:
     """A preset term with its numbers as the layer stores them (so the file matches the layer exactly)."""
-    return GaussianTerm(term.name, _stored(term.centre, dtype), _stored(term.width, dtype))
+    return GaussianTerm(term.name, stored(term.centre, dtype), stored(term.width, dtype))
 
 
 def _span(centres: list[float], widths: list[float]) -> tuple[float, float]:
