@@ -36,6 +36,10 @@ def weighted_loss(y: torch.Tensor, y_target: torch.Tensor, weights: torch.Tensor
     return per_sample.mean()
 
 
+#: Rows per chunk in :func:`manual_gradients`: keeps the (chunk, N) intermediates in cache.
+GRADIENT_CHUNK = 65536
+
+
 @torch.no_grad()
 def manual_gradients(
     layer: TSFuzzyLayer,
@@ -44,6 +48,12 @@ def manual_gradients(
     weights: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Gradients of :func:`weighted_loss` with respect to the layer's parameters, by eq. 17.
+
+    The sums over the batch of eq. 17 are taken as matrix products: with q_b = [x_b^2, x_b, 1] the batch needs
+    only S = sum_b coef_bn q_b (coef_bn = w_b phi_bn g_bn), from which
+    dV/da = (S_x - a S_1) / b^2 and dV/db = (S_xx - 2 a S_x + a^2 S_1) / b^3. The inputs are first shifted by the
+    mean centre of each input, which keeps the expansion well conditioned. Work goes in chunks of
+    :data:`GRADIENT_CHUNK` rows.
 
     Args:
         layer: the fuzzy layer (its parameters are read, not changed).
@@ -56,22 +66,34 @@ def manual_gradients(
         in its dtype.
     """
     b, c = layer.widths, layer.singletons
-    diff = layer.differences(x)  # (B, N, M)
-    n_samples = diff.shape[0]
-    y_target = y_target.to(device=c.device, dtype=c.dtype).reshape(n_samples, layer.n_outputs)
-    phi = torch.softmax(layer.log_firing_from_differences(diff), dim=-1)  # (B, N)
-    y = phi @ c  # (B, K)
-    err = y - y_target  # (B, K)
+    x = layer.prepare_input(x)
+    n_samples, m = x.shape
+    y_target = y_target.to(c).reshape(n_samples, layer.n_outputs)
     if weights is not None:
-        err = err * weights.to(err).reshape(-1, 1)
-    err = err / n_samples  # the 1/B of the mean, folded in once
-    g = err @ c.T - (err * y).sum(dim=-1, keepdim=True)  # (B, N): sum_k err_k (c_nk - y_k)
-    coef = (phi * g).unsqueeze(-1)  # (B, N, 1)
+        weights = weights.to(c).reshape(n_samples, 1)
+    shift = layer.centres.mean(dim=0)  # (M,)
+    a = layer.centres - shift  # (N, M)
     inv_b2 = b.reciprocal().square()  # (N, M)
-    d_centres = (coef * diff).sum(dim=0) * inv_b2  # (N, M)
-    d_widths = (coef * diff.square()).sum(dim=0) * inv_b2 / b  # (N, M)
-    d_singletons = phi.T @ err  # (N, K)
-    return d_centres, d_widths, d_singletons
+    # log u = q @ W with q = [x^2, x, 1]: (B, 2M+1) @ (2M+1, N)
+    W = torch.cat([(-0.5 * inv_b2).T, (a * inv_b2).T, (-0.5 * (a.square() * inv_b2).sum(dim=1)).unsqueeze(0)])
+    S = torch.zeros(layer.n_rules, 2 * m + 1, dtype=c.dtype, device=c.device)  # sum_b coef_bn q_b
+    d_singletons = torch.zeros_like(c)  # (N, K)
+    for start in range(0, n_samples, GRADIENT_CHUNK):
+        xs = x[start : start + GRADIENT_CHUNK] - shift  # (C, M)
+        q = torch.cat([xs.square(), xs, torch.ones_like(xs[:, :1])], dim=1)  # (C, 2M+1)
+        phi = torch.softmax(q @ W, dim=-1)  # (C, N)
+        y = phi @ c  # (C, K)
+        err = y - y_target[start : start + GRADIENT_CHUNK]  # (C, K)
+        if weights is not None:
+            err = err * weights[start : start + GRADIENT_CHUNK]
+        g = err @ c.T - (err * y).sum(dim=-1, keepdim=True)  # (C, N): sum_k err_k (c_nk - y_k)
+        S += (phi * g).T @ q  # (N, 2M+1)
+        d_singletons += phi.T @ err  # (N, K)
+    S = S / n_samples
+    S_xx, S_x, S_1 = S[:, :m], S[:, m : 2 * m], S[:, 2 * m :]
+    d_centres = (S_x - a * S_1) * inv_b2
+    d_widths = (S_xx - 2 * a * S_x + a.square() * S_1) * inv_b2 / b
+    return d_centres, d_widths, d_singletons / n_samples
 
 
 @torch.no_grad()
