@@ -442,7 +442,7 @@ class DemonstrationSet(Dataset):
             obstacle_x=self.obstacles[:, 0].clone(),
             obstacle_y=self.obstacles[:, 1].clone(),
             obstacle_r=self.obstacles[:, 2].clone(),
-            ids=torch.arange(self.n_drives, dtype=torch.float64),
+            ids=[Path(p).stem for p in self.paths],
         )
 
 
