@@ -232,8 +232,9 @@ class TensorBoardCallback:
         if self.scenarios is None or self.n_trajectories == 0:
             return None
         try:
+            from neurofuzzy.evaluation import run_controller
             from neurofuzzy.plots.workspace import plot_workspace
-            from neurofuzzy.simulator import Outcome, simulate
+            from neurofuzzy.simulator import Outcome
         except ImportError as exc:
             if not self._warned_no_simulator:
                 log.warning("TensorBoard: no trajectories figure, the simulator or workspace plot is missing (%s)",
@@ -242,7 +243,7 @@ class TensorBoardCallback:
             return None
         suite = self.scenarios.select(slice(0, self.n_trajectories))
         with torch.no_grad():
-            result = simulate(suite, layer, config=self.robot_config, record=True)
+            result = run_controller(layer, suite, self.robot_config, record=True)  # in the layer's dtype, device
         figures = []
         for i in range(len(suite)):
             outcome = Outcome(int(result.outcome[i])).name.lower()

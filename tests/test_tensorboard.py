@@ -29,7 +29,8 @@ EPOCH_KEYS = [
 ]
 ROUND_KEYS = ["closed_loop/success_rate", "closed_loop/spl", "closed_loop/collision_rate", "data/n_samples"]
 HAVE_TRAJECTORIES = all(
-    importlib.util.find_spec(m) is not None for m in ("neurofuzzy.simulator", "neurofuzzy.plots.workspace")
+    importlib.util.find_spec(m) is not None
+    for m in ("neurofuzzy.simulator", "neurofuzzy.evaluation", "neurofuzzy.plots.workspace")
 )
 
 
