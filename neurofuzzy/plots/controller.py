@@ -217,7 +217,8 @@ def plot_control_surface(
         xs, ys, z = control_surface(lay, base, resolution)
         mesh = ax.pcolormesh(xs, ys, z, cmap="RdBu_r", vmin=-vmax, vmax=vmax, shading="auto")
         centres, _, _ = _params(lay)
-        ax.plot(centres[:, base.column_input], centres[:, base.row_input], "k+", ms=5, label="rule centres")
+        ax.plot(centres[:, base.column_input], centres[:, base.row_input], "k+", ms=5, label="rule centres",
+                clip_on=False)
         ax.set_xlim(*cx.universe)
         ax.set_ylim(*rx.universe)
         ax.set_xlabel(f"{cx.name} [{_unit(cx.unit)}]  (negative = obstacle on the left)")
