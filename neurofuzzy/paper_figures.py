@@ -15,15 +15,20 @@ file                                      what it shows
 ========================================  ===============================================================
 
 Every file is written to a temporary name and renamed. ``python evaluate.py --paper [--controller FILE]
-[--out DIR]`` calls :func:`make_paper_figures`; without a controller it takes the newest
-``runs/*/controller.json`` and says so.
+[--out DIR]`` calls :func:`make_paper_figures`, as does this module's own command line::
+
+    python -m neurofuzzy.paper_figures [--controller FILE] [--out DIR]
+
+Without a controller it takes the newest ``runs/*/controller.json`` and says so.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 import torch
@@ -47,6 +52,8 @@ log = logging.getLogger(__name__)
 RUNS_DIR = Path("runs")
 #: Resolution of the written PNGs, dots per inch.
 DPI = 120
+#: Default output folder of the command line.
+OUT_DIR = Path("figures") / "paper"
 
 
 def latest_controller(runs_dir: str | os.PathLike = RUNS_DIR) -> Path:
@@ -168,3 +175,25 @@ def make_paper_figures(
     write_text_atomic(summary_path, json.dumps(doc, indent=2) + "\n")
     paths["summary"] = summary_path
     return paths
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
+    """Command line: write the paper's figures and print where they went."""
+    ap = argparse.ArgumentParser(description="Write the paper's Figs. 7-12 for the canonical scenario.")
+    ap.add_argument(
+        "--controller", metavar="FILE", help="tuned controller file (default: newest runs/*/controller.json)"
+    )
+    ap.add_argument("--out", default=str(OUT_DIR), metavar="DIR", help=f"output folder (default {OUT_DIR})")
+    ap.add_argument("--runs", default=str(RUNS_DIR), metavar="DIR", help="where to look for the newest run")
+    ap.add_argument("--dpi", type=int, default=DPI, help=f"PNG resolution (default {DPI})")
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    torch.set_num_threads(min(2, torch.get_num_threads()))
+    paths = make_paper_figures(a.out, a.controller, runs_dir=a.runs, dpi=a.dpi)
+    for name, path in paths.items():
+        print(f"{name:32s} {path}")
+    return paths
+
+
+if __name__ == "__main__":
+    main()

@@ -16,7 +16,7 @@ import torch  # noqa: E402
 
 from neurofuzzy.controller_file import paper_controller, save_controller  # noqa: E402
 from neurofuzzy.navigation import RobotConfig  # noqa: E402
-from neurofuzzy.paper_figures import latest_controller, make_paper_figures  # noqa: E402
+from neurofuzzy.paper_figures import latest_controller, main, make_paper_figures  # noqa: E402
 
 PNG = b"\x89PNG\r\n\x1a\n"
 EXPECTED = {
@@ -34,7 +34,7 @@ def _perturbed():
     return layer
 
 
-def test_figures_from_the_newest_run(tmp_path, caplog):
+def test_figures_from_the_newest_run(tmp_path, caplog, capsys):
     runs = tmp_path / "runs"
     old, new = runs / "a" / "controller.json", runs / "b" / "controller.json"
     save_controller(paper_controller(), old)
@@ -43,7 +43,7 @@ def test_figures_from_the_newest_run(tmp_path, caplog):
     os.utime(new, (2_000_000, 2_000_000))
     out = tmp_path / "figs"
     with caplog.at_level(logging.WARNING, logger="neurofuzzy.paper_figures"):
-        paths = make_paper_figures(out, runs_dir=runs, dpi=30)
+        paths = main(["--runs", str(runs), "--out", str(out), "--dpi", "30"])  # the command line, no --controller
     assert str(new) in caplog.text
     assert set(paths) == EXPECTED
     for name, path in paths.items():
@@ -51,6 +51,7 @@ def test_figures_from_the_newest_run(tmp_path, caplog):
         if name != "summary":
             assert path.suffix == ".png" and path.read_bytes()[:8] == PNG
     assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in paths.values())  # no temp files
+    assert str(paths["fig12_singletons"]) in capsys.readouterr().out
 
     summary = json.loads(paths["summary"].read_text())
     drives = summary["drives"]
