@@ -1,0 +1,75 @@
+"""Simulator throughput: robot-steps per second with the paper's table in the loop, and suite wall time.
+
+    python bench/bench_simulator.py [--repeats 5] [--threads 2] [--dtype float32]
+
+For R = 1, 100 and 10,000 robots it runs a fixed number of steps (no early stop: every robot keeps running,
+max_steps large and the goal unreachable) and reports the median over ``--repeats`` of robot-steps / s; then
+it times a full closed-loop evaluation (simulation + metrics) of a 1,000-scenario suite (seed 1000).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from dataclasses import replace
+
+import torch
+
+from neurofuzzy.controller_file import paper_controller
+from neurofuzzy.evaluation import evaluate_controller, run_controller
+from neurofuzzy.navigation import RobotConfig
+from neurofuzzy.scenarios import generate_scenarios
+
+STEPS = {1: 400, 100: 400, 10_000: 200}
+
+
+def robot_steps_per_second(r: int, steps: int, dtype: torch.dtype, repeats: int) -> float:
+    ctrl = paper_controller(dtype=dtype)
+    s = generate_scenarios(r, seed=r).to(dtype=dtype)
+    # push the goals far away so that nobody arrives and every robot runs every step
+    s.goal_x = s.goal_x * 1e4
+    s.goal_y = s.goal_y * 1e4
+    cfg = replace(RobotConfig(), max_steps=steps)
+    run_controller(ctrl, s, cfg)  # warm-up
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = run_controller(ctrl, s, cfg)
+        times.append(time.perf_counter() - t0)
+    done = int(res.steps.sum())
+    return done / statistics.median(times)
+
+
+def suite_time(n: int, dtype: torch.dtype, repeats: int) -> tuple[float, dict]:
+    ctrl = paper_controller(dtype=dtype)
+    s = generate_scenarios(n, seed=1000)
+    evaluate_controller(ctrl, s, RobotConfig())
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        m = evaluate_controller(ctrl, s, RobotConfig())
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), m
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--dtype", choices=["float32", "float64", "both"], default="both")
+    a = ap.parse_args()
+    torch.set_num_threads(a.threads)
+    dtypes = ["float32", "float64"] if a.dtype == "both" else [a.dtype]
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), median of {a.repeats} repeats")
+    for name in dtypes:
+        dtype = getattr(torch, name)
+        for r, steps in STEPS.items():
+            rate = robot_steps_per_second(r, steps, dtype, a.repeats)
+            print(f"{name}  R={r:>6,d}  {steps} steps  {rate / 1e6:8.3f} M robot-steps/s")
+        wall, m = suite_time(1000, dtype, a.repeats)
+        print(f"{name}  1,000-scenario suite evaluated in {wall:.2f} s (success {m['success_rate']:.1%})")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,81 @@
+"""Evaluate repulsive controllers in closed loop on a scenario suite (design.md §5).
+
+    python evaluate.py                                   # the paper's untrained Table 1 on the test suite
+    python evaluate.py --controller tuned.json --controller data/paper_controller.json \
+        --scenarios data/scenarios/validation.csv --json metrics.json --plots figures/
+
+Prints one table row per controller; ``--json`` writes the metrics (one object, or a list with several
+controllers), ``--plots`` writes workspace figures (PNG) of the first scenarios with every controller's path.
+The logic lives in :mod:`neurofuzzy.evaluation`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+import torch
+
+from neurofuzzy.controller_file import load_controller, paper_controller
+from neurofuzzy.evaluation import format_table, run_controller, write_metrics_json
+from neurofuzzy.metrics import suite_metrics
+from neurofuzzy.navigation import RobotConfig
+from neurofuzzy.plots.workspace import plot_workspace, save_figure
+from neurofuzzy.scenarios import TEST_PATH, canonical_scenario, load_scenarios
+
+# --- defaults ------------------------------------------------------------------------------------------
+SCENARIOS = TEST_PATH  # the shipped test suite
+N_PLOTS = 3  # workspace figures written by --plots: the canonical scenario plus this many of the suite
+DTYPE = torch.float64
+
+
+def main(argv: Sequence[str] | None = None) -> list[dict]:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument(
+        "--controller",
+        action="append",
+        default=[],
+        metavar="FILE",
+        help="controller file (repeatable); default: the paper's untrained table",
+    )
+    ap.add_argument("--scenarios", default=str(SCENARIOS), metavar="FILE", help="scenario CSV (default: test suite)")
+    ap.add_argument("--json", metavar="OUT", help="write the metrics as JSON here (atomically)")
+    ap.add_argument("--plots", metavar="DIR", help="write workspace figures (PNG) into this folder")
+    ap.add_argument("--n-plots", type=int, default=N_PLOTS, help=f"suite scenarios to plot (default {N_PLOTS})")
+    # room for a later --paper flag (the paper's Figs. 7-9), written by the figures' owner
+    a = ap.parse_args(argv)
+
+    torch.set_num_threads(min(2, torch.get_num_threads()))
+    config = RobotConfig()
+    scenarios = load_scenarios(a.scenarios)
+    if a.controller:
+        controllers = {str(p): load_controller(p, dtype=DTYPE) for p in a.controller}
+    else:
+        controllers = {"paper (untrained)": paper_controller(dtype=DTYPE)}
+
+    rows = []
+    for name, ctrl in controllers.items():
+        result = run_controller(ctrl, scenarios, config)
+        rows.append({"controller": name, **suite_metrics(result, scenarios, config)})
+    print(f"scenarios: {a.scenarios} ({len(scenarios)})")
+    print(format_table(rows))
+
+    if a.json:
+        write_metrics_json(rows, a.json)
+    if a.plots:
+        out = Path(a.plots)
+        suites = [canonical_scenario(), scenarios.select(slice(0, max(a.n_plots, 0)))]
+        for suite in suites:
+            if len(suite) == 0:
+                continue
+            paths = {name: run_controller(c, suite, config, record=True).trajectory for name, c in controllers.items()}
+            for i, ident in enumerate(suite.ids):
+                fig = plot_workspace(suite, paths, index=i)
+                save_figure(fig, out / f"workspace_{ident}.png")
+        print(f"figures written to {out}/")
+    return rows
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,112 @@
+"""Closed-loop evaluation of repulsive controllers on a scenario suite (the logic behind ``evaluate.py``)."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+
+import torch
+
+from neurofuzzy.atomic import write_text_atomic
+from neurofuzzy.layer import TSFuzzyLayer
+from neurofuzzy.metrics import METRIC_KEYS, suite_metrics
+from neurofuzzy.navigation import RepulsiveController, RobotConfig
+from neurofuzzy.scenarios import Scenarios
+from neurofuzzy.simulator import DEFAULT_CONFIG, SimulationResult, simulate
+
+
+def fused_inference(layer: TSFuzzyLayer) -> RepulsiveController:
+    """A faster inference-only twin of ``layer.forward`` for the closed loop: ``(B, M) -> (B, K)``.
+
+    The same formula as :class:`~neurofuzzy.layer.TSFuzzyLayer` (inputs clipped to +-INPUT_LIMIT,
+    log u_n = -sum_m (x_m - a_nm)^2 / (2 b_nm^2), softmax over the rules, singletons by matrix product), but
+    with one contiguous ``(B, N)`` operation per input instead of ``(B, N, M)`` broadcasts, which are slow on
+    CPU for M = 2. It reads the layer's current parameters at every call and runs without autograd; results
+    agree with ``layer(x)`` to rounding (tests/test_evaluate.py checks it).
+    """
+
+    def forward(x: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            x = layer.prepare_input(x)  # (B, M), checked, clipped, in the layer's dtype
+            a = layer.centres.T  # (M, N)
+            k = -0.5 / layer.widths.T.square()  # (M, N)
+            log_u = (x[:, 0:1] - a[0]).square_().mul_(k[0])  # (B, N)
+            for m in range(1, x.shape[1]):
+                log_u.addcmul_((x[:, m : m + 1] - a[m]).square_(), k[m])
+            return torch.softmax(log_u, dim=-1) @ layer.singletons  # (B, N) @ (N, K) -> (B, K)
+
+    return forward
+
+
+def _dtype_of(controller: RepulsiveController) -> torch.dtype | None:
+    params = getattr(controller, "parameters", None)
+    if params is None:
+        return None
+    first = next(iter(params()), None)
+    return None if first is None else first.dtype
+
+
+def run_controller(
+    controller: RepulsiveController,
+    scenarios: Scenarios,
+    config: RobotConfig = DEFAULT_CONFIG,
+    record: bool = False,
+    fused: bool = True,
+) -> SimulationResult:
+    """Simulate ``scenarios`` with ``controller``, in the controller's dtype and on its device when it is an
+    ``nn.Module`` (otherwise in the scenarios' own). A plain :class:`TSFuzzyLayer` runs through
+    :func:`fused_inference` unless ``fused=False``."""
+    dtype = _dtype_of(controller)
+    if dtype is not None:
+        device = next(iter(controller.parameters())).device  # type: ignore[union-attr]
+        scenarios = scenarios.to(device=device, dtype=dtype)
+    if fused and type(controller) is TSFuzzyLayer:
+        controller = fused_inference(controller)
+    return simulate(scenarios, controller, config=config, record=record)
+
+
+def evaluate_controller(
+    controller: RepulsiveController, scenarios: Scenarios, config: RobotConfig = DEFAULT_CONFIG
+) -> dict[str, float | int | None]:
+    """The metrics of design.md §5 (:func:`neurofuzzy.metrics.suite_metrics`) of ``controller`` on a suite."""
+    result = run_controller(controller, scenarios, config)
+    return suite_metrics(result, scenarios, config)
+
+
+#: Column headings and formats of :func:`format_table`.
+_COLUMNS = {
+    "n": ("n", "{:d}"),
+    "success_rate": ("success", "{:.1%}"),
+    "collision_rate": ("collision", "{:.1%}"),
+    "timeout_rate": ("timeout", "{:.1%}"),
+    "mean_path_ratio": ("path ratio", "{:.3f}"),
+    "spl": ("SPL", "{:.3f}"),
+    "min_clearance": ("min clear", "{:.2f}"),
+    "mean_clearance": ("mean clear", "{:.2f}"),
+    "steering_effort": ("effort deg", "{:.2f}"),
+}
+
+
+def format_table(rows: Sequence[dict]) -> str:
+    """A plain-text table, one row per metrics dict (its ``controller`` key names the row)."""
+    head = ["controller"] + [_COLUMNS[k][0] for k in METRIC_KEYS]
+    body = []
+    for row in rows:
+        cells = [str(row.get("controller", ""))]
+        for k in METRIC_KEYS:
+            v = row.get(k)
+            cells.append("-" if v is None else _COLUMNS[k][1].format(v))
+        body.append(cells)
+    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
+    lines = [
+        "  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True)))
+        for r in [head, *body]
+    ]
+    return "\n".join([lines[0], "  ".join("-" * w for w in widths), *lines[1:]])
+
+
+def write_metrics_json(rows: Sequence[dict], path: str | os.PathLike) -> None:
+    """One object for a single controller, a list (each with ``controller``) for several; atomic."""
+    doc = rows[0] if len(rows) == 1 else list(rows)
+    write_text_atomic(path, json.dumps(doc, indent=2) + "\n")

@@ -1,0 +1,89 @@
+"""Suite metrics of design.md §5 from a :class:`~neurofuzzy.simulator.SimulationResult`.
+
+===================  =====  ==================================================================================
+key                  unit   meaning
+===================  =====  ==================================================================================
+``n``                --     number of scenarios
+``success_rate``     1      share that reached the goal (no collision, no timeout)
+``collision_rate``   1      share that collided
+``timeout_rate``     1      share that timed out
+``mean_path_ratio``  1      path length / L_opt, mean over successes (None when there is none); L_opt is the
+                            shortest collision-free path to the goal point (tangent–arc–tangent), so a run that
+                            stops within the goal tolerance can score slightly below 1
+``spl``              1      mean over all scenarios of success * L_opt / max(L_opt, L)
+``min_clearance``    units  smallest clearance to the obstacle surface over the whole suite
+``mean_clearance``   units  mean over scenarios of each run's smallest clearance
+``steering_effort``  deg    mean over scenarios of each run's mean abs(phi)
+===================  =====  ==================================================================================
+
+The obstacle radius used for L_opt is ``obstacle_r + config.robot_radius`` (the footprint's configuration-space
+obstacle), capped so that it never covers the start or the goal.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from neurofuzzy.geometry import shortest_path_length
+from neurofuzzy.navigation import RobotConfig
+from neurofuzzy.scenarios import Scenarios
+from neurofuzzy.simulator import DEFAULT_CONFIG, Outcome, SimulationResult
+
+#: The keys of :func:`suite_metrics`, in table order.
+METRIC_KEYS = (
+    "n",
+    "success_rate",
+    "collision_rate",
+    "timeout_rate",
+    "mean_path_ratio",
+    "spl",
+    "min_clearance",
+    "mean_clearance",
+    "steering_effort",
+)
+
+
+def optimal_lengths(scenarios: Scenarios, config: RobotConfig = DEFAULT_CONFIG) -> torch.Tensor:
+    """L_opt ``(R,)``, units: the shortest collision-free path from each start to its goal."""
+    s = scenarios
+    start = torch.stack([s.start_x, s.start_y], dim=-1)  # (R, 2)
+    goal = torch.stack([s.goal_x, s.goal_y], dim=-1)  # (R, 2)
+    centre = torch.stack([s.obstacle_x, s.obstacle_y], dim=-1)  # (R, 2)
+    d_s = torch.linalg.vector_norm(start - centre, dim=-1)
+    d_g = torch.linalg.vector_norm(goal - centre, dim=-1)
+    radius = torch.minimum(s.obstacle_r + config.robot_radius, torch.minimum(d_s, d_g))
+    return shortest_path_length(start, goal, centre, radius)
+
+
+def _float(t: torch.Tensor) -> float | None:
+    v = float(t)
+    return v if math.isfinite(v) else None
+
+
+def suite_metrics(
+    result: SimulationResult, scenarios: Scenarios, config: RobotConfig = DEFAULT_CONFIG
+) -> dict[str, float | int | None]:
+    """The suite's metrics (see the module table) as plain Python numbers; None where undefined."""
+    n = len(scenarios)
+    if n == 0:
+        raise ValueError("suite_metrics: empty suite")
+    out = result.outcome.to("cpu")
+    success = out == Outcome.GOAL
+    length = result.path_length.to("cpu", torch.float64)
+    l_opt = optimal_lengths(scenarios.to("cpu", torch.float64), config)
+    ratio = length / l_opt
+    spl = torch.where(success, l_opt / torch.maximum(l_opt, length), 0.0).mean()
+    clearance = result.min_clearance.to("cpu", torch.float64)
+    return {
+        "n": n,
+        "success_rate": float(success.double().mean()),
+        "collision_rate": float((out == Outcome.COLLISION).double().mean()),
+        "timeout_rate": float((out == Outcome.TIMEOUT).double().mean()),
+        "mean_path_ratio": _float(ratio[success].mean()) if bool(success.any()) else None,
+        "spl": float(spl),
+        "min_clearance": _float(clearance.min()),
+        "mean_clearance": _float(clearance.mean()),
+        "steering_effort": _float(result.steering_effort.to("cpu", torch.float64).mean()),
+    }

@@ -1,0 +1,102 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+import evaluate
+from neurofuzzy.controller_file import paper_controller, save_controller
+from neurofuzzy.evaluation import evaluate_controller, format_table, fused_inference, run_controller
+from neurofuzzy.metrics import METRIC_KEYS
+from neurofuzzy.scenarios import canonical_scenario, generate_scenarios, save_scenarios
+from neurofuzzy.simulator import simulate
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_fused_inference_matches_the_layer(dtype):
+    layer = paper_controller(dtype=dtype)
+    with torch.no_grad():
+        layer.centres.add_(torch.randn_like(layer.centres))  # not just the presets
+    g = torch.Generator().manual_seed(0)
+    x = (torch.rand(2000, 2, generator=g, dtype=dtype) - 0.5) * torch.tensor([400.0, 200.0], dtype=dtype)
+    ref = layer(x).detach()
+    tol = 1e-9 if dtype == torch.float64 else 2e-3
+    assert torch.allclose(fused_inference(layer)(x), ref, atol=tol, rtol=0)
+
+
+def test_fused_and_plain_runs_agree():
+    s = generate_scenarios(8, seed=4)
+    layer = paper_controller(dtype=torch.float64)
+    a, b = run_controller(layer, s), simulate(s, layer)
+    assert torch.equal(a.outcome, b.outcome) and torch.equal(a.steps, b.steps)
+    assert torch.allclose(a.min_clearance, b.min_clearance, atol=1e-6)
+
+
+def test_evaluate_controller_keys_and_canonical_success():
+    m = evaluate_controller(paper_controller(dtype=torch.float64), canonical_scenario())
+    assert tuple(m) == METRIC_KEYS and m["n"] == 1 and m["success_rate"] == 1.0
+    assert 1.0 < m["mean_path_ratio"] < 1.3 and m["min_clearance"] > 0
+    table = format_table([{"controller": "paper", **m}])
+    assert "paper" in table and "100.0%" in table
+
+
+def test_cli_default_single_controller(tmp_path, capsys):
+    suite = tmp_path / "suite.csv"
+    save_scenarios(generate_scenarios(6, seed=9), suite)
+    out = tmp_path / "m.json"
+    rows = evaluate.main(
+        ["--scenarios", str(suite), "--json", str(out), "--plots", str(tmp_path / "fig"), "--n-plots", "1"]
+    )
+    doc = json.loads(out.read_text())
+    assert isinstance(doc, dict) and set(METRIC_KEYS) <= set(doc) and doc["n"] == 6
+    assert doc == rows[0]
+    pngs = sorted(p.name for p in (tmp_path / "fig").iterdir())
+    assert pngs == ["workspace_canonical.png", "workspace_s0000.png"]
+    assert all((tmp_path / "fig" / p).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
+    assert "paper (untrained)" in capsys.readouterr().out
+
+
+def test_cli_several_controllers_make_a_list(tmp_path):
+    suite = tmp_path / "suite.csv"
+    save_scenarios(generate_scenarios(4, seed=2), suite)
+    ctrl = tmp_path / "c.json"
+    save_controller(paper_controller(), ctrl)
+    out = tmp_path / "m.json"
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "evaluate.py",
+            "--controller",
+            str(ctrl),
+            "--controller",
+            str(ROOT / "data" / "paper_controller.json"),
+            "--scenarios",
+            str(suite),
+            "--json",
+            str(out),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    doc = json.loads(out.read_text())
+    assert isinstance(doc, list) and [d["controller"] for d in doc] == [
+        str(ctrl),
+        str(ROOT / "data" / "paper_controller.json"),
+    ]
+    assert doc[0]["success_rate"] == doc[1]["success_rate"]  # the same table, saved and reloaded
+    assert proc.stdout.count("\n") >= 4  # header, rule, two rows
+
+
+def test_cli_bad_scenario_file_is_refused(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("start_x,start_y\n1,2\n")
+    proc = subprocess.run(
+        [sys.executable, "evaluate.py", "--scenarios", str(bad)], cwd=ROOT, capture_output=True, text=True
+    )
+    assert proc.returncode != 0 and "bad.csv" in proc.stderr and "missing column" in proc.stderr
