@@ -20,35 +20,30 @@ from neurofuzzy.drives import (
     split_by_drive,
     write_drive,
 )
-from neurofuzzy.navigation import RobotConfig, command
+from neurofuzzy.navigation import RobotConfig
+from neurofuzzy.scenarios import Scenarios
+from neurofuzzy.simulator import Outcome, simulate
 
 CONFIG = RobotConfig()
 DT = torch.float64
 
 
-def closed_loop_drives(controller, scenes, steps: int = 700):
-    """Drive each scene with ``navigation.command`` and Euler steps of eq. 1; the law's own record per step.
+def closed_loop_drives(controller, scenes):
+    """Drive each scene with the simulator around ``controller`` (the navigation law); per drive the rows it
+    took (pose before each step, phi) and what the law itself computed there (theta_rep, seen).
 
-    Independent of the loader: it keeps what the controller said (theta_rep) and whether phi saturated.
+    Independent of the loader: theta_rep is the controller's own output, not an inversion of phi.
     """
     s = torch.tensor(scenes, dtype=DT)  # (R, 8): x, y, theta, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r
-    x, y, theta = s[:, 0].clone(), s[:, 1].clone(), s[:, 2].clone()
-    scene = [s[:, i] for i in range(3, 8)]
-    active = torch.ones(len(scenes), dtype=torch.bool)
-    rows = []
-    for _ in range(steps):
-        c = command(controller, x, y, theta, *scene, CONFIG)
-        rows.append((x.clone(), y.clone(), theta.clone(), c.phi, c.theta_rep, c.seen, active.clone()))
-        v = CONFIG.speed
-        x = torch.where(active, x + v * CONFIG.dt * torch.cos(theta), x)
-        y = torch.where(active, y + v * CONFIG.dt * torch.sin(theta), y)
-        theta = torch.where(active, theta + v * CONFIG.dt * torch.tan(c.phi) / CONFIG.wheelbase, theta)
-        active = active & (torch.hypot(scene[0] - x, scene[1] - y) > CONFIG.goal_tolerance)
+    suite = Scenarios(*(s[:, i].clone() for i in range(8)), ids=[f"d{i}" for i in range(len(scenes))])
+    result = simulate(suite, controller, config=CONFIG, record=True)
+    assert (result.outcome == Outcome.GOAL).all()
+    tr = result.trajectory
     drives = []
     for r in range(len(scenes)):
-        mask = torch.stack([row[6][r] for row in rows])
-        cols = [torch.stack([row[k][r] for row in rows])[mask] for k in range(6)]
-        drives.append(dict(zip(("x", "y", "theta", "phi", "theta_rep", "seen"), cols, strict=True)))
+        rows = tr.active[:, r]
+        names = ("x", "y", "theta", "phi", "theta_rep", "seen")
+        drives.append({k: getattr(tr, k)[rows, r] for k in names} | {"t": tr.t[rows]})
     return drives
 
 
@@ -63,11 +58,10 @@ SCENES = [
 def write_rollout(folder: Path, drives, scenes=SCENES, **kwargs) -> list[Path]:
     paths = []
     for i, (d, sc) in enumerate(zip(drives, scenes, strict=True)):
-        n = d["x"].numel()
         paths.append(
             write_drive(
                 folder / f"drive_{i:02d}.csv",
-                t=torch.arange(n, dtype=DT) * CONFIG.dt,
+                t=d["t"],
                 x=d["x"],
                 y=d["y"],
                 theta=d["theta"],
@@ -279,7 +273,7 @@ def test_written_drive_reads_back_bit_for_bit(tmp_path):
 
 def test_split_never_shares_a_drive(tmp_path):
     scenes = [(0.0, 2.0 * i, 0.1 * i, 60.0, 2.0 * i, 30.0, 2.0 * i + 1, 5.0) for i in range(10)]
-    drives = closed_loop_drives(paper_controller(dtype=DT), scenes, steps=300)
+    drives = closed_loop_drives(paper_controller(dtype=DT), scenes)
     write_rollout(tmp_path, drives, scenes)
     data = load_demonstrations(tmp_path, CONFIG)
     splits = set()
