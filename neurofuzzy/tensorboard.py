@@ -84,6 +84,10 @@ def flatten_config(config: Mapping[str, Any], prefix: str = "") -> dict[str, boo
     return flat
 
 
+def _similarity(s: float) -> str:
+    return "< 0.01" if s < 0.005 else f"{s:.2f}"
+
+
 def rule_table_markdown(layer: TSFuzzyLayer) -> str:
     """The tuned rules as a Markdown table laid out like the paper's Table 1, then the rules that moved.
 
@@ -105,7 +109,7 @@ def rule_table_markdown(layer: TSFuzzyLayer) -> str:
         extraction = extract_rules(layer)
         labels = [r.label for r in extraction.rules]
         for r in extraction.moved_rules:
-            now = ", ".join(f"{a.input} {a.preset_term}→{a.term} (similarity {a.similarity:.2f})"
+            now = ", ".join(f"{a.input} {a.preset_term}→{a.term} (similarity {_similarity(a.similarity)})"
                             for a in r.antecedents if a.term != a.preset_term)
             moved.append(f"- {r.rule} ({r.row_term}, {r.column_term}): {now}")
     lines = [
