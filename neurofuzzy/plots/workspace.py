@@ -54,16 +54,19 @@ def plot_workspace(
     """
     s = scenarios.select(index)
     v = {k: float(t[0]) for k, t in s.tensors().items()}
-    fig = Figure(figsize=(6.4, 5.2), layout="constrained")
-    ax = fig.add_subplot()
-    ax.add_patch(Circle((v["obstacle_x"], v["obstacle_y"]), v["obstacle_r"], fc="0.75", ec="0.2", label="obstacle"))
+    patch = Circle((v["obstacle_x"], v["obstacle_y"]), v["obstacle_r"], fc="0.75", ec="0.2", label="obstacle")
     xs = [v["start_x"], v["goal_x"], v["obstacle_x"] - v["obstacle_r"], v["obstacle_x"] + v["obstacle_r"]]
     ys = [v["start_y"], v["goal_y"], v["obstacle_y"] - v["obstacle_r"], v["obstacle_y"] + v["obstacle_r"]]
-    for i, (label, path) in enumerate((trajectories or {}).items()):
-        px, py = _xy(path, index)
-        ax.plot(px, py, color=f"C{i}", lw=1.6, label=label)
+    paths = {label: _xy(path, index) for label, path in (trajectories or {}).items()}
+    for px, py in paths.values():
         xs += [float(np.min(px)), float(np.max(px))]
         ys += [float(np.min(py)), float(np.max(py))]
+    aspect = (max(ys) - min(ys) + 1.0) / (max(xs) - min(xs) + 1.0)
+    fig = Figure(figsize=(7.0, min(max(7.0 * aspect + 1.2, 3.2), 9.0)), layout="constrained")
+    ax = fig.add_subplot()
+    ax.add_patch(patch)
+    for i, (label, (px, py)) in enumerate(paths.items()):
+        ax.plot(px, py, color=f"C{i}", lw=1.6, label=label)
     span = max(max(xs) - min(xs), max(ys) - min(ys), 1.0)
     arrow = 0.06 * span
     th = v["start_theta"]
