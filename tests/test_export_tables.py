@@ -9,6 +9,7 @@ import torch
 
 from neurofuzzy.controller_file import PAPER_CONTROLLER_PATH, paper_controller, save_controller
 from neurofuzzy.export import export_all
+from neurofuzzy.export.__main__ import main
 from neurofuzzy.export.fis import read_fis
 from neurofuzzy.export.tables import rules_csv, rules_markdown
 from neurofuzzy.extraction import extract_rules
@@ -75,36 +76,37 @@ def test_export_all_writes_four_files(tmp_path):
 
 
 def run_cli(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "neurofuzzy.export", *map(str, args)], capture_output=True, text=True, timeout=120
-    )
+    """The command line in this process (``python -m neurofuzzy.export`` itself is run once, below)."""
+    return main([str(a) for a in args])
 
 
-def test_command_line(tmp_path):
+def test_python_dash_m(tmp_path):
     layer = trained_like()
     save_controller(layer, tmp_path / "tuned.json")
-    proc = run_cli(tmp_path / "tuned.json", "--to", tmp_path / "out")
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split() == [str(tmp_path / "out" / n) for n in
-                                   ("rules.md", "rules.csv", "controller.fis", "controller.fll")]
-    assert (tmp_path / "out" / "controller.fis").read_text() == (
-        _export_text(layer, tmp_path / "direct", "controller.fis")
+    proc = subprocess.run(
+        [sys.executable, "-m", "neurofuzzy.export", str(tmp_path / "tuned.json"), "--to", str(tmp_path / "out")],
+        capture_output=True, text=True, timeout=120,
     )
-    # A shared-term .fis is a controller too: exporting it gives back Table 1.
-    proc = run_cli(tmp_path / "out2" / "controller.fis", "--to", tmp_path / "out3")
-    assert proc.returncode == 2 and "cannot read" in proc.stderr
-    assert run_cli(PAPER_CONTROLLER_PATH, "--to", tmp_path / "out2").returncode == 0
-    proc = run_cli(tmp_path / "out2" / "controller.fis", "--to", tmp_path / "out3")
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "out3" / "rules.csv").read_text() == PAPER_CSV
+    names = ("rules.md", "rules.csv", "controller.fis", "controller.fll")
+    assert proc.stdout.split() == [str(tmp_path / "out" / n) for n in names]
+    direct = export_all(layer, tmp_path / "direct")
+    for n in names:
+        assert (tmp_path / "out" / n).read_bytes() == direct[n].read_bytes(), n
 
 
-def test_command_line_refuses_shared_for_a_tuned_controller(tmp_path):
+def test_command_line_reads_a_shared_fis(tmp_path, capsys):
+    assert run_cli(tmp_path / "absent.fis", "--to", tmp_path / "out") == 2
+    assert "cannot read" in capsys.readouterr().err
+    assert run_cli(PAPER_CONTROLLER_PATH, "--to", tmp_path / "paper") == 0
+    # A shared-term .fis names its terms, so it is a controller too: exporting it gives back Table 1.
+    assert run_cli(tmp_path / "paper" / "controller.fis", "--to", tmp_path / "again") == 0
+    assert (tmp_path / "again" / "rules.csv").read_text() == PAPER_CSV
+    assert (tmp_path / "again" / "controller.fll").read_text() == (tmp_path / "paper" / "controller.fll").read_text()
+
+
+def test_command_line_refuses_shared_for_a_tuned_controller(tmp_path, capsys):
     save_controller(trained_like(), tmp_path / "tuned.json")
-    proc = run_cli(tmp_path / "tuned.json", "--to", tmp_path / "out", "--variant", "shared")
-    assert proc.returncode == 2 and "no longer has shared terms" in proc.stderr
+    assert run_cli(tmp_path / "tuned.json", "--to", tmp_path / "out", "--variant", "shared") == 2
+    assert "no longer has shared terms" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
-
-
-def _export_text(layer, out_dir, name):
-    return export_all(layer, out_dir)[name].read_text()

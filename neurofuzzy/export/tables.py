@@ -30,6 +30,10 @@ def rules_csv(extraction: Extraction) -> str:
     return buffer.getvalue()
 
 
+def _unit(unit: str) -> str:
+    return f" ({unit})" if unit else ""
+
+
 def _g(x: float, digits: int = 4) -> str:
     return f"{x:+.{digits}g}" if x != 0 else "0"
 
@@ -75,8 +79,8 @@ def rules_markdown(extraction: Extraction, title: str = "Tuned rule table") -> s
     lines += ["", "## Rules", ""]
     header = ["rule", "cell"]
     for v in base.inputs:
-        header += [f"{v.name} term (similarity)", f"Δ centre ({v.unit})", "width ratio"]
-    header += [f"{out} preset → tuned label", f"singleton ({base.output_unit})", "Δ singleton"]
+        header += [f"{v.name} term (similarity)", "Δ centre" + _unit(v.unit), "width ratio"]
+    header += [f"{out} preset → tuned label", "singleton" + _unit(base.output_unit), "Δ singleton"]
     lines.append("| " + " | ".join(header) + " |")
     lines.append("|" + "---|" * len(header))
     for rule in extraction.rules:
