@@ -35,11 +35,14 @@ HAVE_TRAJECTORIES = all(
 
 
 def _scenarios():
+    """A short scenario (40 units, ~400 steps) so the trajectory figures stay cheap."""
     if importlib.util.find_spec("neurofuzzy.scenarios") is None:
         return None
-    from neurofuzzy.scenarios import canonical_scenario
+    from neurofuzzy.scenarios import Scenarios
 
-    return canonical_scenario()
+    one = {"start_x": 0.0, "start_y": 0.0, "start_theta": 0.0, "goal_x": 40.0, "goal_y": 0.0,
+           "obstacle_x": 20.0, "obstacle_y": 1.0, "obstacle_r": 4.0}
+    return Scenarios(**{k: torch.tensor([v], dtype=torch.float64) for k, v in one.items()}, ids=["short"])
 
 
 class _Records(logging.Handler):
@@ -61,7 +64,7 @@ def run(tmp_path_factory):
     logger = logging.getLogger("neurofuzzy.tensorboard")
     logger.addHandler(records)
     try:
-        cb = TensorBoardCallback(log_dir, scenarios=_scenarios(), figure_every=2, n_trajectories=1)
+        cb = TensorBoardCallback(log_dir, scenarios=_scenarios(), figure_every=3, n_trajectories=1)
         assert isinstance(cb, TrainingCallback)
         g = torch.Generator().manual_seed(0)
         cb.on_train_start(layer, config)
@@ -118,12 +121,12 @@ def test_figures_at_the_start_and_every_figure_every_epochs(run):
     tags = acc.Tags()["images"]
     for tag in ("figures/memberships", "figures/singletons", "figures/control_surface"):
         events = acc.Images(tag)
-        assert [e.step for e in events] == [0, 2, 4], tag
+        assert [e.step for e in events] == [0, 3], tag
         assert events[0].width > 100 and events[0].height > 100
         assert events[0].encoded_image_string[:8] == b"\x89PNG\r\n\x1a\n"
     if HAVE_TRAJECTORIES:
         trajectories = acc.Images("figures/trajectories")
-        assert [e.step for e in trajectories] == [0, 2, 4]
+        assert [e.step for e in trajectories] == [0, 3]
         assert (trajectories[0].width, trajectories[0].height) == (320, 256)  # one 4.0 x 3.2 in panel at 80 dpi
         assert [e.step for e in acc.Images("round/trajectories")] == [0]
     else:
