@@ -78,7 +78,7 @@ def run(tmp_path_factory):
         cb.on_train_end(layer, config, {"closed_loop/success_rate": 0.75, "rmse_deg/test": 12.5})
     finally:
         logger.removeHandler(records)
-    guidance = {"scalars": 0, "histograms": 0, "images": 0, "tensors": 0, "compressedHistograms": 0}
+    guidance = {k: 0 for k in ("scalars", "histograms", "images", "tensors", "compressedHistograms", "audio")}
     acc = EventAccumulator(str(log_dir), size_guidance=guidance)
     acc.Reload()
     return acc, layer, records.messages
