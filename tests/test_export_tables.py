@@ -110,3 +110,13 @@ def test_command_line_refuses_shared_for_a_tuned_controller(tmp_path, capsys):
     assert run_cli(tmp_path / "tuned.json", "--to", tmp_path / "out", "--variant", "shared") == 2
     assert "no longer has shared terms" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_command_line_keeps_a_float32_controller_shared(tmp_path):
+    """A float32 controller file is exported in its own dtype, so its untouched terms are still recognised
+    as shared (in float64 its 12.74 would be 12.739999771118164 and look tuned)."""
+    save_controller(paper_controller(dtype=torch.float32), tmp_path / "p32.json")
+    assert run_cli(tmp_path / "p32.json", "--to", tmp_path / "out") == 0
+    text = (tmp_path / "out" / "controller.fis").read_text()
+    assert "NumMFs=21" not in text and "MF1='LL':'gaussmf',[12.739999771118164 -90.0]" in text
+    assert (tmp_path / "out" / "rules.csv").read_text() == PAPER_CSV

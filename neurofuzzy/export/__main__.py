@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.controller.suffix.lower() == ".fis":
             layer = read_fis(args.controller, dtype=torch.float64)
         else:
-            layer = load_controller(args.controller, dtype=torch.float64)
+            layer = load_controller(args.controller)  # the file's own dtype: shared terms are detected in it
         written = export_all(layer, args.to, name=args.name, variant=args.variant)
     except (ControllerFileError, FisFormatError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -172,7 +172,7 @@ def _sections(p: _Parser, text: str) -> list[tuple[str, int, list[tuple[int, str
     return sections
 
 
-def _keys(p: _Parser, section: str, header_line: int, body: list[tuple[int, str]]) -> dict[str, tuple[int, str]]:
+def _keys(p: _Parser, section: str, body: list[tuple[int, str]]) -> dict[str, tuple[int, str]]:
     keys: dict[str, tuple[int, str]] = {}
     for number, line in body:
         match = _KEY.match(line)
@@ -192,7 +192,7 @@ def _need(p: _Parser, keys: dict, key: str, section: str, header_line: int) -> t
 
 
 def _variable(p: _Parser, section: str, header: int, body: list, output: bool) -> SystemInput | SystemOutput:
-    keys = _keys(p, section, header, body)
+    keys = _keys(p, section, body)
     line, value = _need(p, keys, "Name", section, header)
     name = p.text(value, line, "Name")
     line, value = _need(p, keys, "Range", section, header)
@@ -246,7 +246,7 @@ def parse_fis(text: str, path: str | os.PathLike = "<text>") -> FuzzySystem:
     if "System" not in by_name:
         raise p.fail(None, "no [System] section")
     header, body = by_name["System"]
-    keys = _keys(p, "System", header, body)
+    keys = _keys(p, "System", body)
     line, value = _need(p, keys, "Name", "System", header)
     system_name = p.text(value, line, "Name")
     expected = {"Type": ("sugeno",), "AndMethod": _AND_METHODS, "DefuzzMethod": ("wtaver",)}
