@@ -141,7 +141,7 @@ def describe(layer: TSFuzzyLayer, name: str = "neurofuzzy", variant: Variant = "
             )
             for n in range(n_rules):
                 antecedent_index[n][m] = n
-        # The universe as range: neither tool clips inputs to it (fuzzylite: lock-range false).
+        # The universe as range: Octave's evalfis refuses inputs outside it, fuzzylite does not clip them.
         inputs.append(SystemInput(variable.name, (float(variable.universe[0]), float(variable.universe[1])), terms))
 
     labels = list(base.labels)
