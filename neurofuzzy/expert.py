@@ -17,7 +17,9 @@ inside the inflated disc (recovery)    the circle's tangent turned outwards by
                                        ``bearing_from_C + turn * (pi/2 - beta)``
 =====================================  =====================================================================
 
-All three agree where they meet, so theta_des is continuous in the position. The expert steers with the
+All three agree where they meet, so theta_des is continuous in the position, except on the line from the
+target through the obstacle centre, where the shorter way round switches sides; exactly on it (a tie) the
+expert keeps to the side its heading points to. The expert steers with the
 robot's own law, ``phi = navigation.steer(theta_des, theta, config)`` — the same proportional steering and
 limit as the fuzzy controller — so its intent is exactly a repulsive angle even where phi saturates:
 ``theta_rep = degrees(wrap(theta_att - theta_des))`` (the inverse of :func:`neurofuzzy.navigation.compose`).
@@ -47,6 +49,8 @@ from neurofuzzy.simulator import DEFAULT_CONFIG, Outcome, RobotState, Simulation
 
 #: Default clearance margin (units) the expert keeps from the obstacle surface.
 DEFAULT_MARGIN = 2.0
+#: Robot, centre and target count as in line (both ways round equally short) below this sine of their angle.
+TIE_TOLERANCE = 1e-6
 #: Rounding of the shipped drive files: positions to 1e-4 units, angles to 1e-6 rad (phi to 1e-6 rad moves a
 #: label by at most 1.5e-5 deg; the loader treats |phi| within 1e-6 rad of the limit as saturated).
 DRIVE_DECIMALS = {
@@ -90,10 +94,14 @@ class ScriptedExpert:
         obstacle_x: torch.Tensor,
         obstacle_y: torch.Tensor,
         obstacle_r: torch.Tensor,
+        heading: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """theta_des ``(R,)``, rad: the heading the expert wants at position ``(x, y)`` (see the module table).
 
-        It depends on the position only, never on the heading.
+        All arguments broadcast (e.g. a ``(T, R)`` trajectory against ``(R,)`` scenarios). theta_des depends on
+        the position only, except at a tie — robot, obstacle centre and target in line (sin of the angle at
+        the centre below :data:`TIE_TOLERANCE`), where both ways round are equally short: there it keeps to
+        the side the robot's ``heading`` (rad) points to (when given; else counter-clockwise).
         """
         rho = obstacle_r + self.config.robot_radius + self.margin  # (R,) inflated radius
         pos = torch.stack([x, y], dim=-1)  # (R, 2)
@@ -107,6 +115,14 @@ class ScriptedExpert:
         plan = tangent_arc_tangent(pos, goal, centre, rho_plan)
         theta_att = attraction_angle(x, y, goal_x, goal_y)
         turn = torch.where(plan.turn == 0, torch.ones_like(plan.turn), plan.turn)
+        if heading is not None:
+            # A tie (robot, centre and target in line, both ways equally short): keep going round the side
+            # the robot is heading for, i.e. counter-clockwise when the centre is left of the heading.
+            cs_x, cs_y, cg_x, cg_y = x - obstacle_x, y - obstacle_y, goal_x - obstacle_x, goal_y - obstacle_y
+            cross = cs_x * cg_y - cs_y * cg_x
+            tie = cross.abs() <= TIE_TOLERANCE * d * d_goal
+            left = torch.cos(heading) * (obstacle_y - y) - torch.sin(heading) * (obstacle_x - x) >= 0
+            turn = torch.where(tie, torch.where(left, 1.0, -1.0).to(turn.dtype), turn)
         to_centre = torch.atan2(obstacle_y - y, obstacle_x - x)  # bearing of C from the robot
         outside = d > rho
         alpha = torch.asin((rho / d.clamp_min(torch.finfo(d.dtype).tiny)).clamp(max=1.0))
@@ -119,7 +135,14 @@ class ScriptedExpert:
     def heading_for(self, state: RobotState) -> torch.Tensor:
         """theta_des ``(R,)`` for a simulator :class:`~neurofuzzy.simulator.RobotState`."""
         return self.desired_heading(
-            state.x, state.y, state.goal_x, state.goal_y, state.obstacle_x, state.obstacle_y, state.obstacle_r
+            state.x,
+            state.y,
+            state.goal_x,
+            state.goal_y,
+            state.obstacle_x,
+            state.obstacle_y,
+            state.obstacle_r,
+            heading=state.theta,
         )
 
     def steering(self, state: RobotState) -> torch.Tensor:
@@ -140,11 +163,10 @@ class ScriptedExpert:
         """The repulsive angle ``(R,)`` (deg, positive = clockwise) that makes the navigation law hold the
         expert's heading from pose ``(x, y, theta)``: ``degrees(wrap(theta_att - theta_des))``.
 
-        Defined in every state, including off the plan and inside the margin; ``theta`` is accepted for the
-        signature of a policy but the label does not depend on it.
+        Defined in every state, including off the plan and inside the margin; ``theta`` only breaks ties
+        (see :meth:`desired_heading`). All arguments broadcast.
         """
-        del theta
-        theta_des = self.desired_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r)
+        theta_des = self.desired_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r, heading=theta)
         theta_att = attraction_angle(x, y, goal_x, goal_y)
         return torch.rad2deg(wrap_angle(theta_att - theta_des))
 
@@ -183,6 +205,7 @@ def write_drives(
             x,
             y,
             *(getattr(s, c).expand_as(x) for c in ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")),
+            heading=theta,
         )
         paths.append(
             write_drive(

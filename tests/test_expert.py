@@ -49,6 +49,21 @@ def test_blocked_heads_for_the_tangent_point_on_the_shorter_side():
     assert label(0, 0, 20, 0, 10, -0.5, 3) == pytest.approx(-math.degrees(0.0 - theta_des), abs=1e-9)
 
 
+def test_a_tie_keeps_to_the_side_the_robot_heads_for():
+    # Robot, centre and target in line: both ways are equally short. Heading 0.3 rad to the left of the centre:
+    # pass it on the left (clockwise round the centre, theta_rep < 0); heading to the right: the other way.
+    theta_des = 0.0 + math.asin(5.0 / 10.0)
+    assert label(0, 0, 20, 0, 10, 0, 3, theta=0.3) == pytest.approx(-math.degrees(theta_des), abs=1e-9)
+    assert label(0, 0, 20, 0, 10, 0, 3, theta=-0.3) == pytest.approx(math.degrees(theta_des), abs=1e-9)
+    # float32 agrees with float64 there (the side is not left to rounding)
+    args = [torch.tensor([v], dtype=torch.float32) for v in (-43.0, 17.0, 0.3, 57.0, -33.0, 7.0, -8.0, 4.0)]
+    mid = [(a + b) / 2 for a, b in ((-43.0, 57.0), (17.0, -33.0))]  # the centre, exactly between in float32
+    args[5], args[6] = torch.tensor([mid[0]]), torch.tensor([mid[1]])
+    assert float(EXPERT.theta_rep_label(*args)[0]) == pytest.approx(
+        float(EXPERT.theta_rep_label(*(a.double() for a in args))[0]), abs=1e-3
+    )
+
+
 def test_recovery_inside_the_margin_turns_outwards():
     # Robot 4 units below the centre of a radius-3 obstacle (rho = 5, depth 1): tangent (ccw: +x) turned
     # outwards by beta = 0.5 * 1 rad, i.e. theta_des = -0.5 rad.
