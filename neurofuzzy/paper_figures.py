@@ -93,8 +93,9 @@ def _label(name: str, s: dict) -> str:
 def _legend_below(fig: Figure) -> Figure:
     """Move the workspace legend under the axes, so it never covers the obstacle or a path."""
     ax = fig.axes[0]
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=1, fontsize="small", frameon=False)
-    fig.set_size_inches(7.0, 5.0)
+    legend = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=1, fontsize="small", frameon=False)
+    width, height = fig.get_size_inches()
+    fig.set_size_inches(width, height + 0.2 * len(legend.get_texts()) + 0.4)  # room for the legend below
     return fig
 
 
