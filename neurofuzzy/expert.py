@@ -38,6 +38,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import torch
 
@@ -45,7 +46,7 @@ from neurofuzzy.drives import write_drive
 from neurofuzzy.geometry import tangent_arc_tangent
 from neurofuzzy.navigation import RobotConfig, attraction_angle, steer, wrap_angle
 from neurofuzzy.scenarios import Scenarios, load_scenarios
-from neurofuzzy.simulator import DEFAULT_CONFIG, Outcome, RobotState, SimulationResult, simulate
+from neurofuzzy.simulator import DEFAULT_CONFIG, Outcome, RobotState, SimulationResult, Trajectory, simulate
 
 #: Default clearance margin (units) the expert keeps from the obstacle surface.
 DEFAULT_MARGIN = 2.0
@@ -169,6 +170,32 @@ class ScriptedExpert:
         theta_des = self.desired_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r, heading=theta)
         theta_att = attraction_angle(x, y, goal_x, goal_y)
         return torch.rad2deg(wrap_angle(theta_att - theta_des))
+
+
+class Labels(NamedTuple):
+    """Expert labels for the states of a recorded run (closed-loop aggregation)."""
+
+    inputs: torch.Tensor  # (S, 2) [theta_obs (deg), d_obs (units)], the layer's input order
+    targets: torch.Tensor  # (S, 1) the expert's theta_rep (deg)
+    scenario: torch.Tensor  # (S,) int64, which scenario (column of the trajectory) each sample is from
+    step: torch.Tensor  # (S,) int64, the trajectory row
+
+
+def label_trajectory(expert: ScriptedExpert, trajectory: Trajectory, scenarios: Scenarios) -> Labels:
+    """Label every state a recorded run visited with the obstacle seen (rows where the robot was still
+    running) with what the expert would have commanded there: the DAgger step "ask the expert".
+
+    ``trajectory`` is the ``(T+1, R)`` record of :func:`neurofuzzy.simulator.simulate` on ``scenarios``
+    (``record=True``), whatever drove it. Samples are ordered by scenario, then step.
+    """
+    tr, s = trajectory, scenarios
+    keep = (tr.active & tr.seen).T  # (R, T+1) scenario-major order
+    labels = expert.theta_rep_label(
+        tr.x, tr.y, tr.theta, s.goal_x, s.goal_y, s.obstacle_x, s.obstacle_y, s.obstacle_r
+    ).T  # (R, T+1)
+    scenario, step = keep.nonzero(as_tuple=True)
+    inputs = torch.stack([tr.theta_obs.T[keep], tr.d_obs.T[keep]], dim=-1)  # (S, 2)
+    return Labels(inputs, labels[keep].unsqueeze(-1), scenario, step)
 
 
 def drive(expert: ScriptedExpert, scenarios: Scenarios, config: RobotConfig | None = None) -> SimulationResult:

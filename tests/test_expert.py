@@ -10,8 +10,9 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from neurofuzzy.controller_file import paper_controller
 from neurofuzzy.drives import load_demonstrations, read_drive
-from neurofuzzy.expert import ScriptedExpert, main, seeded_subset, write_drives
+from neurofuzzy.expert import ScriptedExpert, label_trajectory, main, seeded_subset, write_drives
 from neurofuzzy.metrics import optimal_lengths
 from neurofuzzy.navigation import RobotConfig, attraction_angle, compose, steer, wrap_angle
 from neurofuzzy.scenarios import TRAIN_PATH, Scenarios, canonical_scenario, load_scenarios
@@ -178,6 +179,28 @@ def test_written_drives_load_with_labels_equal_to_the_experts(tmp_path):
     assert torch.equal(rounded.row_index, data.row_index)
     torch.testing.assert_close(rounded.targets, data.targets, atol=0.01, rtol=0)
     torch.testing.assert_close(rounded.inputs, data.inputs, atol=0.01, rtol=0)
+
+
+def test_label_trajectory_asks_the_expert_in_the_states_another_controller_visited():
+    suite = load_scenarios(TRAIN_PATH).select([0, 7, 14])
+    result = simulate(suite, paper_controller(dtype=DT), config=CONFIG, record=True)
+    tr = result.trajectory
+    labels = label_trajectory(EXPERT, tr, suite)
+    for k in range(3):
+        rows = (tr.active[:, k] & tr.seen[:, k]).nonzero().reshape(-1)
+        mine = labels.scenario == k
+        assert labels.step[mine].tolist() == rows.tolist() and rows.numel() > 0
+        one = suite.select(k)
+        scene = [
+            getattr(one, c).expand(rows.numel()) for c in ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")
+        ]
+        expected = EXPERT.theta_rep_label(tr.x[rows, k], tr.y[rows, k], tr.theta[rows, k], *scene)
+        torch.testing.assert_close(labels.targets[mine, 0], expected, atol=0, rtol=0)
+        torch.testing.assert_close(labels.inputs[mine, 0], tr.theta_obs[rows, k], atol=0, rtol=0)
+        torch.testing.assert_close(labels.inputs[mine, 1], tr.d_obs[rows, k], atol=0, rtol=0)
+    # the paper's table drives differently from the expert: the labels are not its own theta_rep
+    own = tr.theta_rep.T[(tr.active & tr.seen).T]
+    assert float((own - labels.targets[:, 0]).abs().max()) > 5.0
 
 
 def test_command_line_records_the_seeded_choice(tmp_path):
