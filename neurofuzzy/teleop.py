@@ -107,7 +107,8 @@ class TeleopSession:
         elif key == "q":
             self.save()
             self.quit = True
-        self.draw()
+        if self.paused or self.finished:  # while running, the next tick redraws
+            self.draw()
 
     def tick(self) -> bool:
         """Advance one simulator step with the current steering; False when paused or finished.
