@@ -169,7 +169,7 @@ class Trainer:
             self.optimizer.zero_grad(set_to_none=False)
             loss = weighted_loss(layer(batch.inputs), batch.targets.to(layer.singletons), batch.weights)
             loss.backward()
-            return float(loss)
+            return loss.item()
         with torch.no_grad():
             grads = manual_gradients(layer, batch.inputs, batch.targets, batch.weights)
             for p, g in zip((layer.centres, layer.widths, layer.singletons), grads, strict=True):

@@ -1,0 +1,74 @@
+"""Closed-loop data aggregation (DAgger; Ross, Gordon and Bagnell 2011) for the repulsive controller.
+
+Drive the current controller through a set of scenarios, and at the states it visits (where the obstacle is
+seen) ask the scripted expert which theta_rep it would have commanded. Those samples, added to the
+demonstrations, teach the rules what to do in the states the controller itself drifts into — which the
+expert's own drives never show.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from neurofuzzy.evaluation import run_controller
+from neurofuzzy.expert import ScriptedExpert
+from neurofuzzy.navigation import RepulsiveController, RobotConfig
+from neurofuzzy.scenarios import Scenarios
+from neurofuzzy.simulator import Outcome
+from neurofuzzy.training import TrainingData
+
+
+def near_obstacle_weights(d_obs: torch.Tensor, near_weight: float, near_distance: float) -> torch.Tensor | None:
+    """Sample weights ``(S,)`` = 1 + near_weight * exp(-d_obs / near_distance); None when near_weight is 0."""
+    if near_weight == 0:
+        return None
+    return 1.0 + near_weight * torch.exp(-d_obs.clamp_min(0.0) / near_distance)
+
+
+@torch.no_grad()
+def aggregate(
+    controller: RepulsiveController,
+    scenarios: Scenarios,
+    expert: ScriptedExpert,
+    config: RobotConfig,
+    stride: int = 1,
+    label_limit: float = 135.0,
+) -> tuple[TrainingData, dict[str, float]]:
+    """Expert labels at the states the controller visits.
+
+    Args:
+        controller: the current repulsive controller, driven through the navigation law.
+        scenarios: R scenarios to drive.
+        expert: answers theta_rep in any state.
+        config: the robot.
+        stride: keep every ``stride``-th step of each run (neighbouring steps are nearly the same state).
+        label_limit: labels are clipped to +-label_limit degrees (the output universe).
+
+    Returns:
+        ``(samples, stats)``: inputs ``(S, 2)`` [theta_obs, d_obs], targets ``(S, 1)`` in the dtype of
+        ``scenarios``; stats of the drive (success and collision rate, samples).
+    """
+    result = run_controller(controller, scenarios, config, record=True)
+    tr = result.trajectory
+    steps = torch.arange(tr.x.shape[0], device=tr.x.device).unsqueeze(1)  # (T+1, 1)
+    keep = tr.active & tr.seen & (steps % stride == 0)  # (T+1, R)
+    t_idx, r_idx = keep.nonzero(as_tuple=True)
+    s = scenarios.to(device=tr.x.device, dtype=tr.x.dtype)
+    labels = expert.theta_rep_label(
+        tr.x[t_idx, r_idx],
+        tr.y[t_idx, r_idx],
+        tr.theta[t_idx, r_idx],
+        s.goal_x[r_idx],
+        s.goal_y[r_idx],
+        s.obstacle_x[r_idx],
+        s.obstacle_y[r_idx],
+        s.obstacle_r[r_idx],
+    ).clamp(-label_limit, label_limit)
+    inputs = torch.stack([tr.theta_obs[t_idx, r_idx], tr.d_obs[t_idx, r_idx]], dim=-1)  # (S, 2)
+    outcome = result.outcome.to("cpu")
+    stats = {
+        "success_rate": float((outcome == Outcome.GOAL).double().mean()),
+        "collision_rate": float((outcome == Outcome.COLLISION).double().mean()),
+        "samples": float(inputs.shape[0]),
+    }
+    return TrainingData(inputs, labels.unsqueeze(-1)), stats
