@@ -2,6 +2,9 @@
 
     python bench/bench_simulator.py [--repeats 5] [--threads 2] [--dtype float32]
 
+``torch.set_num_threads(--threads)`` is pinned; the simulator runs single-threaded by default, and for
+R = 10,000 both 1 thread and ``--threads`` are timed. Rates are given per wall-clock second and per CPU
+second of this process (the latter is the fairer figure on a shared, busy machine).
 For R = 1, 100 and 10,000 robots it runs a fixed number of steps (no early stop: every robot keeps running,
 max_steps large and the goal unreachable) and reports the median over ``--repeats`` of robot-steps / s; then
 it times a full closed-loop evaluation (simulation + metrics) of a 1,000-scenario suite (seed 1000).
@@ -24,33 +27,37 @@ from neurofuzzy.scenarios import generate_scenarios
 STEPS = {1: 400, 100: 400, 10_000: 200}
 
 
-def robot_steps_per_second(r: int, steps: int, dtype: torch.dtype, repeats: int) -> float:
+def robot_steps_per_second(
+    r: int, steps: int, dtype: torch.dtype, repeats: int, threads: int | None
+) -> tuple[float, float]:
     ctrl = paper_controller(dtype=dtype)
     s = generate_scenarios(r, seed=r).to(dtype=dtype)
     # push the goals far away so that nobody arrives and every robot runs every step
     s.goal_x = s.goal_x * 1e4
     s.goal_y = s.goal_y * 1e4
     cfg = replace(RobotConfig(), max_steps=steps)
-    run_controller(ctrl, s, cfg)  # warm-up
-    times = []
+    run_controller(ctrl, s, cfg, threads=threads)  # warm-up
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        res = run_controller(ctrl, s, cfg)
+        t0, c0 = time.perf_counter(), time.process_time()
+        res = run_controller(ctrl, s, cfg, threads=threads)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     done = int(res.steps.sum())
-    return done / statistics.median(times)
+    return done / statistics.median(times), done / statistics.median(cpu)
 
 
-def suite_time(n: int, dtype: torch.dtype, repeats: int) -> tuple[float, dict]:
+def suite_time(n: int, dtype: torch.dtype, repeats: int) -> tuple[float, float, dict]:
     ctrl = paper_controller(dtype=dtype)
     s = generate_scenarios(n, seed=1000)
     evaluate_controller(ctrl, s, RobotConfig())
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         m = evaluate_controller(ctrl, s, RobotConfig())
         times.append(time.perf_counter() - t0)
-    return statistics.median(times), m
+        cpu.append(time.process_time() - c0)
+    return statistics.median(times), statistics.median(cpu), m
 
 
 def main() -> None:
@@ -65,10 +72,18 @@ def main() -> None:
     for name in dtypes:
         dtype = getattr(torch, name)
         for r, steps in STEPS.items():
-            rate = robot_steps_per_second(r, steps, dtype, a.repeats)
-            print(f"{name}  R={r:>6,d}  {steps} steps  {rate / 1e6:8.3f} M robot-steps/s")
-        wall, m = suite_time(1000, dtype, a.repeats)
-        print(f"{name}  1,000-scenario suite evaluated in {wall:.2f} s (success {m['success_rate']:.1%})")
+            for threads in (1, 0) if r >= 1000 and a.threads != 1 else (None,):
+                rate, cpu_rate = robot_steps_per_second(r, steps, dtype, a.repeats, threads)
+                label = {None: "default", 1: "1 thr", 0: f"{a.threads} thr"}[threads]
+                print(
+                    f"{name}  R={r:>6,d}  {label:>7}  {steps} steps  {rate / 1e6:8.3f} M robot-steps/s wall"
+                    f"  {cpu_rate / 1e6:8.3f} M per CPU-s"
+                )
+        wall, cpu, m = suite_time(1000, dtype, a.repeats)
+        print(
+            f"{name}  1,000-scenario suite evaluated in {wall:.2f} s wall, {cpu:.2f} CPU-s"
+            f" (success {m['success_rate']:.1%})"
+        )
 
 
 if __name__ == "__main__":

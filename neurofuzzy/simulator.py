@@ -194,9 +194,7 @@ class BatchRobots:
 
     def state(self) -> RobotState:
         s = self.scenarios
-        return RobotState(
-            self.x, self.y, self.theta, s.goal_x, s.goal_y, s.obstacle_x, s.obstacle_y, s.obstacle_r
-        )
+        return RobotState(self.x, self.y, self.theta, s.goal_x, s.goal_y, s.obstacle_x, s.obstacle_y, s.obstacle_r)
 
     @property
     def active(self) -> torch.Tensor:
@@ -206,9 +204,7 @@ class BatchRobots:
         """Termination at the current pose for the robots in ``moved``: collision, then goal, then timeout."""
         s, c = self.scenarios, self.config
         clearance = torch.hypot(s.obstacle_x - self.x, s.obstacle_y - self.y) - s.obstacle_r - c.robot_radius
-        self.min_clearance = torch.where(
-            moved, torch.minimum(self.min_clearance, clearance), self.min_clearance
-        )
+        self.min_clearance = torch.where(moved, torch.minimum(self.min_clearance, clearance), self.min_clearance)
         at_goal = torch.hypot(s.goal_x - self.x, s.goal_y - self.y) <= c.goal_tolerance
         new = torch.where(
             clearance < 0,
@@ -240,6 +236,9 @@ class BatchRobots:
         )
 
 
+#: CPU intra-op threads :func:`simulate` uses unless told otherwise.
+DEFAULT_THREADS = 1
+
 #: How many steps run between checks whether every robot has ended (a host sync).
 CHECK_EVERY = 32
 
@@ -251,6 +250,7 @@ def simulate(
     steering: SteeringPolicy | None = None,
     config: RobotConfig = DEFAULT_CONFIG,
     record: bool = False,
+    threads: int | None = None,
 ) -> SimulationResult:
     """Drive every scenario to its end (goal, collision or timeout) and summarise each run.
 
@@ -261,12 +261,36 @@ def simulate(
         steering: instead of ``controller``, a policy ``RobotState -> phi (R,)`` in rad.
         config: the robot and the law's constants.
         record: also return the :class:`Trajectory`.
+        threads: CPU intra-op threads for the loop (torch's setting is restored afterwards). Default
+            :data:`DEFAULT_THREADS` (1): the per-step tensors are small, and waking a thread pool at every
+            operation costs more than it gains (measured ~10x slower at R = 10,000 with 2 threads on a busy
+            2-core machine, see docs/simulation.md). ``0`` keeps torch's current setting.
 
     Exactly one of ``controller`` and ``steering`` must be given. Policies are called on all R robots every
     step (ended robots included; their commands are not applied).
     """
     if (controller is None) == (steering is None):
         raise ValueError("give exactly one of controller or steering")
+    if threads is None:
+        threads = DEFAULT_THREADS
+    if scenarios.start_x.device.type != "cpu" or threads in (0, torch.get_num_threads()):
+        return _simulate(scenarios, controller, steering, config, record)
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        return _simulate(scenarios, controller, steering, config, record)
+    finally:
+        torch.set_num_threads(previous)
+
+
+def _simulate(
+    scenarios: Scenarios,
+    controller: RepulsiveController | None,
+    steering: SteeringPolicy | None,
+    config: RobotConfig,
+    record: bool,
+) -> SimulationResult:
+    """The loop of :func:`simulate` (the only copy of it)."""
     robots = BatchRobots(config)
     state = robots.reset(scenarios)
     rows: list[tuple[torch.Tensor, ...]] = []
