@@ -1,0 +1,159 @@
+"""End-to-end: train.py into a temporary run directory, evaluate.py on its result, interrupt and resume."""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+from neurofuzzy.controller_file import load_controller
+from neurofuzzy.pipeline import REPO, RunConfig, TrainingRun
+from neurofuzzy.scenarios import TRAIN_PATH, VALIDATION_PATH, load_scenarios, save_scenarios
+
+DEMOS = REPO / "data" / "demos"
+
+
+@pytest.fixture(scope="module")
+def small_world(tmp_path_factory):
+    """Six shipped drives and 12-scenario aggregation / validation suites: a run of seconds."""
+    root = tmp_path_factory.mktemp("world")
+    demos = root / "demos"
+    demos.mkdir()
+    for path in sorted(DEMOS.glob("*.csv"))[:6]:
+        shutil.copy(path, demos / path.name)
+    save_scenarios(load_scenarios(TRAIN_PATH).select(range(12)), root / "agg.csv")
+    save_scenarios(load_scenarios(VALIDATION_PATH).select(range(12)), root / "val.csv")
+    return root
+
+
+def small_args(world, out, *extra):
+    return [
+        "--data", str(world / "demos"), "--out", str(out), "--epochs", "3", "--aggregate", "1",
+        "--aggregation-scenarios", str(world / "agg.csv"), "--validation-scenarios", str(world / "val.csv"),
+        "--no-tensorboard", "--threads", "1", *extra,
+    ]  # fmt: skip
+
+
+def small_config(world, out, **kw):
+    return RunConfig(
+        data=str(world / "demos"), out=str(out), epochs=3, aggregate=1, aggregation_scenarios=str(world / "agg.csv"),
+        validation_scenarios=str(world / "val.csv"), tensorboard=False, **kw,
+    )  # fmt: skip
+
+
+def run_script(*args, **kw):
+    return subprocess.run([sys.executable, *args], cwd=REPO, capture_output=True, text=True, timeout=600, **kw)
+
+
+@pytest.mark.slow
+def test_train_then_evaluate_end_to_end(small_world, tmp_path):
+    out = tmp_path / "run"
+    proc = run_script("train.py", *small_args(small_world, out))
+    assert proc.returncode == 0, proc.stderr
+    for name in ("checkpoint.pt", "controller.json", "metrics.json", "config.json", "train.log",
+                 "rules.md", "rules.csv", "controller.fis", "controller.fll"):  # fmt: skip
+        assert (out / name).is_file(), name
+    assert "before" in proc.stdout and "after" in proc.stdout and "SPL" in proc.stdout
+
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert {"model", "optimizer", "config"} <= set(ckpt["trainer"])
+    assert ckpt["trainer"]["trainer"]["epoch"] >= 1
+    assert ckpt["trainer"]["trainer"]["best_val_loss"] < float("inf")
+    assert ckpt["run"]["phase"] == "done"
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["after"]["imitation_rmse_deg"] < metrics["before"]["imitation_rmse_deg"]
+    assert len(metrics["rounds"]) == 2 and metrics["data"]["drives"] == 6
+
+    tuned = load_controller(out / "controller.json")
+    assert not torch.equal(tuned.singletons, load_controller(REPO / "data" / "paper_controller.json").singletons)
+
+    report = tmp_path / "eval.json"
+    proc = run_script("evaluate.py", "--controller", str(out / "controller.json"),
+                      "--scenarios", str(small_world / "val.csv"), "--json", str(report))  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    row = json.loads(report.read_text())
+    assert row["n"] == 12
+    # evaluate.py on the validation suite agrees with the run's own closed-loop "after" figures.
+    assert row["success_rate"] == pytest.approx(metrics["after"]["closed_loop"]["success_rate"])
+    assert row["spl"] == pytest.approx(metrics["after"]["closed_loop"]["spl"])
+
+
+def test_refuses_to_overwrite_a_run(small_world, tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "checkpoint.pt").write_bytes(b"")
+    with pytest.raises(FileExistsError, match="--resume"):
+        TrainingRun(small_config(small_world, out))
+
+
+class InterruptAt:
+    """A trainer callback that raises KeyboardInterrupt (what Ctrl-C does) after a given global epoch."""
+
+    def __init__(self, epoch):
+        self.epoch = epoch
+
+    def on_train_start(self, layer, config):
+        pass
+
+    def on_epoch_end(self, epoch, layer, scalars):
+        if epoch == self.epoch:
+            raise KeyboardInterrupt
+
+    def on_round_end(self, round_index, layer, scalars):
+        pass
+
+    def on_train_end(self, layer, config, final_metrics):
+        pass
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method, stop_epoch", [("autograd", 2), ("autograd", 5), ("manual", 4)])
+def test_interrupt_and_resume_gives_the_same_controller(small_world, tmp_path, method, stop_epoch):
+    whole = tmp_path / "whole"
+    TrainingRun(small_config(small_world, whole, method=method)).run()
+
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        TrainingRun(small_config(small_world, cut, method=method), [InterruptAt(stop_epoch)]).run()
+    assert (cut / "checkpoint.pt").is_file() and not (cut / "controller.json").exists()
+    TrainingRun(small_config(small_world, cut, method="hybrid"), resume=True).run()  # the saved config wins
+
+    assert (cut / "controller.json").read_bytes() == (whole / "controller.json").read_bytes()
+    m_whole = json.loads((whole / "metrics.json").read_text())
+    m_cut = json.loads((cut / "metrics.json").read_text())
+    assert m_cut["rounds"] == m_whole["rounds"]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.name != "posix", reason="SIGINT to a child process")
+def test_ctrl_c_leaves_a_checkpoint_and_resume_finishes(small_world, tmp_path):
+    whole = tmp_path / "whole"
+    assert run_script("train.py", *small_args(small_world, whole, "--epochs", "6")).returncode == 0
+
+    cut = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "train.py", *small_args(small_world, cut, "--epochs", "6")], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if (cut / "checkpoint.pt").exists():
+            ckpt = torch.load(cut / "checkpoint.pt", weights_only=True)
+            if ckpt["trainer"]["trainer"]["global_epoch"] >= 2:
+                break
+        time.sleep(0.05)
+    if proc.poll() is not None:
+        pytest.skip("the run finished before it could be interrupted")
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "--resume" in err and not (cut / "controller.json").exists()
+
+    resumed = run_script("train.py", "--resume", "--out", str(cut), "--no-tensorboard")
+    assert resumed.returncode == 0, resumed.stderr
+    assert (cut / "controller.json").read_bytes() == (whole / "controller.json").read_bytes()
