@@ -119,6 +119,8 @@ class Trajectory(NamedTuple):
     ``theta_rep``    deg    repulsive angle (0 where unseen; NaN for a steering policy)
     ``seen``         bool   obstacle within sensor range and field of view
     ``active``       bool   the robot was running at this row
+    ``outcome``      --     int8 :class:`Outcome` at this pose: RUNNING until the row of the final
+                            pose, then how the run ended
     ===============  =====  =========================================================
     """
 
@@ -132,6 +134,7 @@ class Trajectory(NamedTuple):
     theta_rep: torch.Tensor
     seen: torch.Tensor
     active: torch.Tensor
+    outcome: torch.Tensor
 
 
 class SimulationResult(NamedTuple):
@@ -312,14 +315,14 @@ def _simulate(
             break
         out = policy(state)
         if record:
-            rows.append((state.x, state.y, state.theta, *out, robots.active))
+            rows.append((state.x, state.y, state.theta, *out, robots.active, robots.outcome))
         state = robots.step(out[0])
         n += 1
 
     trajectory = None
     if record:
         out = policy(state)
-        rows.append((state.x, state.y, state.theta, *out, robots.active))
+        rows.append((state.x, state.y, state.theta, *out, robots.active, robots.outcome))
         last = int(robots.steps.max()) if len(scenarios) else 0
         cols = [torch.stack(col)[: last + 1] for col in zip(*rows, strict=True)]  # each (T+1, R)
         t = torch.arange(last + 1, dtype=scenarios.start_x.dtype, device=scenarios.start_x.device) * config.dt

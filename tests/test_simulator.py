@@ -3,6 +3,8 @@ from dataclasses import replace
 
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from neurofuzzy.controller_file import paper_controller
 from neurofuzzy.navigation import RobotConfig
@@ -131,6 +133,8 @@ def test_outcomes_and_ended_robots_stop():
         math.hypot(50 - 9.1, 40) - 5, abs=1e-9
     )
     tr = r.trajectory
+    assert torch.all(tr.outcome[:91, 0] == Outcome.RUNNING) and torch.all(tr.outcome[91:, 0] == Outcome.GOAL)
+    assert torch.all(tr.outcome[81:, 1] == Outcome.COLLISION) and tr.outcome[80, 1] == Outcome.RUNNING
     assert torch.all(tr.x[91:, 0] == tr.x[91, 0]) and torch.all(tr.x[81:, 1] == tr.x[81, 1])
 
 
@@ -163,6 +167,27 @@ def test_batched_run_equals_one_by_one():
         assert single.path_length.item() == pytest.approx(batch.path_length[i].item(), abs=1e-9)
         assert single.min_clearance.item() == pytest.approx(batch.min_clearance[i].item(), abs=1e-6)
         assert single.steering_effort.item() == pytest.approx(batch.steering_effort[i].item(), abs=1e-6)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-0.6, 0.6), st.floats(-math.pi, math.pi))
+def test_integrate_matches_fine_euler_steps(phi, theta):
+    # independent check of the closed-form step: 20,000 explicit Euler sub-steps of eq. 1
+    cfg = RobotConfig()
+    z = torch.zeros(1, dtype=F64)
+    x, y, th = integrate(z, z, torch.tensor([theta], dtype=F64), torch.tensor([phi], dtype=F64), cfg)
+    n = 20_000
+    h = cfg.dt / n
+    ex, ey, et = 0.0, 0.0, theta
+    for _ in range(n):
+        ex, ey, et = (
+            ex + cfg.speed * math.cos(et) * h,
+            ey + cfg.speed * math.sin(et) * h,
+            et + cfg.speed * math.tan(phi) / cfg.wheelbase * h,
+        )
+    assert x.item() == pytest.approx(ex, abs=1e-6) and y.item() == pytest.approx(ey, abs=1e-6)
+    d = (th.item() - et + math.pi) % (2 * math.pi) - math.pi
+    assert abs(d) < 1e-9
 
 
 def test_batch_robots_step_by_step():
