@@ -17,12 +17,12 @@ from pathlib import Path
 
 import torch
 
-from neurofuzzy.controller_file import load_controller, paper_controller
+from neurofuzzy.controller_file import ControllerFileError, load_controller, paper_controller
 from neurofuzzy.evaluation import format_table, run_controller, write_metrics_json
 from neurofuzzy.metrics import suite_metrics
 from neurofuzzy.navigation import RobotConfig
 from neurofuzzy.plots.workspace import plot_workspace, save_figure
-from neurofuzzy.scenarios import TEST_PATH, canonical_scenario, load_scenarios
+from neurofuzzy.scenarios import TEST_PATH, ScenarioFileError, canonical_scenario, load_scenarios
 
 # --- defaults ------------------------------------------------------------------------------------------
 SCENARIOS = TEST_PATH  # the shipped test suite
@@ -48,11 +48,14 @@ def main(argv: Sequence[str] | None = None) -> list[dict]:
 
     torch.set_num_threads(min(2, torch.get_num_threads()))
     config = RobotConfig()
-    scenarios = load_scenarios(a.scenarios)
-    if a.controller:
-        controllers = {str(p): load_controller(p, dtype=DTYPE) for p in a.controller}
-    else:
-        controllers = {"paper (untrained)": paper_controller(dtype=DTYPE)}
+    try:
+        scenarios = load_scenarios(a.scenarios)
+        if a.controller:
+            controllers = {str(p): load_controller(p, dtype=DTYPE) for p in a.controller}
+        else:
+            controllers = {"paper (untrained)": paper_controller(dtype=DTYPE)}
+    except (ScenarioFileError, ControllerFileError) as e:
+        ap.exit(2, f"evaluate.py: error: {e}\n")
 
     rows = []
     for name, ctrl in controllers.items():

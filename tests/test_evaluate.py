@@ -99,4 +99,5 @@ def test_cli_bad_scenario_file_is_refused(tmp_path):
     proc = subprocess.run(
         [sys.executable, "evaluate.py", "--scenarios", str(bad)], cwd=ROOT, capture_output=True, text=True
     )
-    assert proc.returncode != 0 and "bad.csv" in proc.stderr and "missing column" in proc.stderr
+    assert proc.returncode == 2 and "bad.csv" in proc.stderr and "missing column" in proc.stderr
+    assert "Traceback" not in proc.stderr
