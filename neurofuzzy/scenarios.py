@@ -106,9 +106,7 @@ class Scenarios:
 
     def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> Scenarios:
         """A copy on ``device`` with floating ``dtype`` (None keeps the current one)."""
-        return Scenarios(
-            **{k: v.to(device=device, dtype=dtype) for k, v in self.tensors().items()}, ids=list(self.ids)
-        )
+        return Scenarios(**{k: v.to(device=device, dtype=dtype) for k, v in self.tensors().items()}, ids=list(self.ids))
 
     @staticmethod
     def concat(parts: Sequence[Scenarios]) -> Scenarios:
@@ -133,16 +131,14 @@ def _check_geometry(s: Scenarios, path: str | os.PathLike) -> None:
                 f"{s.obstacle_r[i].item():g}) covers the {name} ({px[i].item():g}, {py[i].item():g})",
             )
     for i in torch.nonzero(bad_r).flatten().tolist()[:1]:
-        raise ScenarioFileError(
-            path, i + 1, "obstacle_r", f"expected a radius > 0, got {s.obstacle_r[i].item():g}"
-        )
+        raise ScenarioFileError(path, i + 1, "obstacle_r", f"expected a radius > 0, got {s.obstacle_r[i].item():g}")
 
 
 def load_scenarios(path: str | os.PathLike) -> Scenarios:
     """Read a scenario CSV into float64 tensors; raise :class:`ScenarioFileError` naming row and column."""
     path = Path(path)
     try:
-        with open(path, newline="", encoding="utf-8") as f:
+        with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: tolerate a spreadsheet's BOM
             reader = csv.DictReader(f)
             header = [h.strip() for h in (reader.fieldnames or [])]
             reader.fieldnames = header
@@ -224,9 +220,7 @@ class GeneratorParams:
     min_surface_distance: float = 15.0
 
 
-def generate_scenarios(
-    n: int, seed: int, params: GeneratorParams | None = None, prefix: str = "s"
-) -> Scenarios:
+def generate_scenarios(n: int, seed: int, params: GeneratorParams | None = None, prefix: str = "s") -> Scenarios:
     """``n`` random scenarios from ``params``, reproducible from ``seed`` (float64, CPU).
 
     The start is at a random position in [-50, 50]^2 with the goal in a random direction; the start heading
@@ -282,9 +276,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     if a.canonical:
         s = canonical_scenario()
     else:
-        s = generate_scenarios(
-            a.n, a.seed, prefix=a.prefix if a.prefix is not None else Path(a.out).stem + "-"
-        )
+        s = generate_scenarios(a.n, a.seed, prefix=a.prefix if a.prefix is not None else Path(a.out).stem + "-")
     save_scenarios(s, a.out)
     print(f"wrote {len(s)} scenario(s) to {a.out}")
 
