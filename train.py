@@ -67,8 +67,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--validation-scenarios", default=d.validation_scenarios)
     p.add_argument("--validation-fraction", type=float, default=d.validation_fraction)
     p.add_argument("--expert-margin", type=float, default=d.expert_margin)
-    p.add_argument("--near-weight", type=float, default=d.near_weight)
+    p.add_argument("--near-weight", type=float, default=d.near_weight,
+                   help="sample weight 1 + W exp(-d_obs / near-distance): weight the samples near the obstacle")
     p.add_argument("--near-distance", type=float, default=d.near_distance)
+    p.add_argument("--clearance-target", type=float, default=d.clearance_target,
+                   help="rank aggregation rounds by worst validation clearance up to this, units")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--device", default=d.device, help="cpu, cuda, cuda:1, ...")
     p.add_argument("--dtype", choices=["float32", "float64"], default=d.dtype)

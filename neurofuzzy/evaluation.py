@@ -16,33 +16,6 @@ from neurofuzzy.scenarios import Scenarios
 from neurofuzzy.simulator import DEFAULT_CONFIG, SimulationResult, simulate
 
 
-def fused_inference(layer: TSFuzzyLayer) -> RepulsiveController:
-    """A faster inference-only twin of ``layer.forward`` for the closed loop: ``(B, M) -> (B, K)``.
-
-    The same formula as :class:`~neurofuzzy.layer.TSFuzzyLayer` (inputs clipped to +-INPUT_LIMIT,
-    log u_n = -sum_m (x_m - a_nm)^2 / (2 b_nm^2), softmax over the rules, singletons by matrix product), but
-    with rules along the first dimension (``(N, B)``, one operation per input) instead of ``(B, N, M)``
-    broadcasts and a softmax over 21-wide rows, which are slow on CPU; the softmax is written out
-    (subtract the per-robot maximum, exponentiate, normalise), which is the same arithmetic.
-    It reads the layer's current parameters at every call and runs without autograd; results
-    agree with ``layer(x)`` to rounding (tests/test_evaluate.py checks it).
-    """
-
-    def forward(x: torch.Tensor) -> torch.Tensor:
-        with torch.no_grad():
-            x = layer.prepare_input(x)  # (B, M), checked, clipped, in the layer's dtype
-            a = layer.centres.unsqueeze(-1)  # (N, M, 1)
-            k = (-0.5 / layer.widths.square()).unsqueeze(-1)  # (N, M, 1)
-            # rules along dim 0, robots along dim 1: reductions over the rules are then fast on CPU
-            log_u = (x[:, 0] - a[:, 0]).square_().mul_(k[:, 0])  # (N, B)
-            for m in range(1, x.shape[1]):
-                log_u.addcmul_((x[:, m] - a[:, m]).square_(), k[:, m])
-            w = log_u.sub_(log_u.amax(dim=0)).exp_()  # (N, B), unnormalised, max 1 per robot
-            return (layer.singletons.T @ w).div_(w.sum(dim=0)).T  # (K, N) @ (N, B) -> (K, B) -> (B, K)
-
-    return forward
-
-
 def _dtype_of(controller: RepulsiveController) -> torch.dtype | None:
     params = getattr(controller, "parameters", None)
     if params is None:
@@ -61,13 +34,14 @@ def run_controller(
 ) -> SimulationResult:
     """Simulate ``scenarios`` with ``controller``, in the controller's dtype and on its device when it is an
     ``nn.Module`` (otherwise in the scenarios' own). A plain :class:`TSFuzzyLayer` runs through
-    :func:`fused_inference` unless ``fused=False``; ``threads`` as in :func:`simulate`."""
+    :meth:`TSFuzzyLayer.infer` (the fast inference-only path) unless ``fused=False``; ``threads`` as in
+    :func:`simulate`."""
     dtype = _dtype_of(controller)
     if dtype is not None:
         device = next(iter(controller.parameters())).device  # type: ignore[union-attr]
         scenarios = scenarios.to(device=device, dtype=dtype)
     if fused and type(controller) is TSFuzzyLayer:
-        controller = fused_inference(controller)
+        controller = controller.infer
     return simulate(scenarios, controller, config=config, record=record, threads=threads)
 
 

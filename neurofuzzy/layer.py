@@ -109,6 +109,24 @@ class TSFuzzyLayer(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.firing_strengths(x) @ self.singletons  # (B, N) @ (N, K) -> (B, K)
 
+    @torch.no_grad()
+    def infer(self, x: torch.Tensor) -> torch.Tensor:
+        """The same output as :meth:`forward` (to rounding), without autograd and 3-6x faster on CPU.
+
+        For the closed loop, where a few thousand robots take thousands of tiny steps: the rules go along the
+        first dimension (``(N, B)`` operations, one per input) instead of ``(B, N, M)`` broadcasts and a softmax
+        over 21-wide rows; the softmax is written out (subtract the per-sample maximum, exponentiate,
+        normalise). Shape: ``(B, M) -> (B, K)``.
+        """
+        x = self.prepare_input(x)  # (B, M)
+        a = self.centres.unsqueeze(-1)  # (N, M, 1)
+        k = (-0.5 / self.widths.square()).unsqueeze(-1)  # (N, M, 1)
+        log_u = (x[:, 0] - a[:, 0]).square_().mul_(k[:, 0])  # (N, B)
+        for m in range(1, x.shape[1]):
+            log_u.addcmul_((x[:, m] - a[:, m]).square_(), k[:, m])
+        w = log_u.sub_(log_u.amax(dim=0)).exp_()  # (N, B), unnormalised, max 1 per sample
+        return (self.singletons.T @ w).div_(w.sum(dim=0)).T  # (K, N) @ (N, B) -> (K, B) -> (B, K)
+
     def prepare_input(self, x: torch.Tensor) -> torch.Tensor:
         """Check the shape ``(B, M)``, move to the layer's device and dtype, clip to +-INPUT_LIMIT."""
         if x.dim() != 2 or x.shape[1] != self.n_inputs:

@@ -45,7 +45,6 @@ from neurofuzzy.plots.controller import plot_control_surface, plot_memberships, 
 from neurofuzzy.plots.workspace import plot_workspace, save_figure
 from neurofuzzy.scenarios import Scenarios, canonical_scenario
 from neurofuzzy.simulator import Outcome, SimulationResult
-from neurofuzzy.tensorboard import single_thread
 
 log = logging.getLogger(__name__)
 
@@ -140,7 +139,7 @@ def make_paper_figures(
         raise ValueError(f"the paper's figures are for one scenario; got a suite of {len(canon)}")
     expert = expert if expert is not None else ScriptedExpert(config)
 
-    with torch.no_grad(), single_thread(tuned.centres.device):
+    with torch.no_grad():  # simulate() runs single-threaded on CPU
         runs = {
             "before": run_controller(before, canon, config, record=True),
             "expert": drive(expert, canon, config),

@@ -9,7 +9,8 @@ phase        what happens
 ``fit``      the trainer fits the current data (demonstrations + aggregated samples); checkpoint
              after every epoch
 ``evaluate`` the round's controller drives the validation suite; the round with the best
-             closed-loop result (no collision first, then success, then SPL) is remembered
+             closed-loop result is remembered: fewest collisions, then most successes, then the
+             worst clearance over the suite (counted up to ``clearance_target``), then SPL
 ``aggregate`` it drives the aggregation scenarios; the expert labels the visited states
 ``done``     the best round's controller is written with its exports and metrics
 ===========  ===================================================================================
@@ -68,8 +69,9 @@ class RunConfig:
     validation_scenarios: str = str(VALIDATION_PATH)
     validation_fraction: float = 0.2
     expert_margin: float = 2.0  # clearance the labelling expert keeps (units)
-    near_weight: float = 0.0  # extra sample weight near the obstacle: 1 + near_weight * exp(-d_obs / near_distance)
+    near_weight: float = 4.0  # extra sample weight near the obstacle: 1 + near_weight * exp(-d_obs / near_distance)
     near_distance: float = 5.0
+    clearance_target: float = 1.0  # rounds are ranked by their worst clearance up to this (units), then SPL
     seed: int = 0
     device: str = "cpu"
     dtype: str = "float64"
@@ -96,9 +98,11 @@ def _training_data(demos: DemonstrationSet, cfg: RunConfig) -> TrainingData:
     return TrainingData(inputs, targets, near_obstacle_weights(inputs[:, 1], cfg.near_weight, cfg.near_distance))
 
 
-def _round_key(metrics: dict[str, Any]) -> list[float]:
-    """Ordering of rounds on the validation suite: fewer collisions, then more successes, then higher SPL."""
-    return [-metrics["collision_rate"], metrics["success_rate"], metrics["spl"]]
+def _round_key(metrics: dict[str, Any], clearance_target: float) -> list[float]:
+    """Ordering of rounds on the validation suite: fewer collisions, then more successes, then the smallest
+    clearance over the suite up to ``clearance_target`` (units), then higher SPL."""
+    clearance = metrics["min_clearance"] if metrics["min_clearance"] is not None else -math.inf
+    return [-metrics["collision_rate"], metrics["success_rate"], min(clearance, clearance_target), metrics["spl"]]
 
 
 class TrainingRun:
@@ -205,7 +209,7 @@ class TrainingRun:
                 metrics["samples"] = len(self.current_data())
                 metrics["best_epoch"] = self.trainer.state.best_epoch
                 st.rounds.append(metrics)
-                key = _round_key(metrics)
+                key = _round_key(metrics, cfg.clearance_target)
                 if not st.best_key or key > st.best_key:
                     st.best_round, st.best_key = st.round, key
                     st.best_parameters = {k: v.detach().clone() for k, v in self.layer.state_dict().items()}

@@ -33,8 +33,7 @@ from __future__ import annotations
 import json
 import logging
 import os
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
@@ -83,25 +82,6 @@ def flatten_config(config: Mapping[str, Any], prefix: str = "") -> dict[str, boo
         else:
             flat[name] = str(value)
     return flat
-
-
-@contextmanager
-def single_thread(device: torch.device | str = "cpu") -> Iterator[None]:
-    """Run the block with one torch CPU thread (restored after), when ``device`` is the CPU.
-
-    A closed-loop simulation of a few robots is thousands of tiny ops, bound by per-op overhead; with two intra-op
-    threads on a loaded 2-core machine ``torch.softmax`` on a (4, 21) batch took ~5 ms instead of ~0.1 ms (4
-    validation drives: 14-17 s with 2 threads, 1.3-1.6 s with 1).
-    """
-    if torch.device(device).type != "cpu":
-        yield
-        return
-    previous = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(previous)
 
 
 def _similarity(s: float) -> str:
@@ -266,7 +246,7 @@ class TensorBoardCallback:
                 self._warned_no_simulator = True
             return None
         suite = self.scenarios.select(slice(0, self.n_trajectories))
-        with torch.no_grad(), single_thread(layer.centres.device):
+        with torch.no_grad():  # simulate() runs single-threaded on CPU
             result = run_controller(layer, suite, self.robot_config, record=True)  # in the layer's dtype, device
         figures = []
         for i in range(len(suite)):

@@ -3,29 +3,16 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 import torch
 
 import evaluate
 from neurofuzzy.controller_file import paper_controller, save_controller
-from neurofuzzy.evaluation import evaluate_controller, format_table, fused_inference, run_controller
+from neurofuzzy.evaluation import evaluate_controller, format_table, run_controller
 from neurofuzzy.metrics import METRIC_KEYS
 from neurofuzzy.scenarios import canonical_scenario, generate_scenarios, save_scenarios
 from neurofuzzy.simulator import simulate
 
 ROOT = Path(__file__).resolve().parent.parent
-
-
-@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
-def test_fused_inference_matches_the_layer(dtype):
-    layer = paper_controller(dtype=dtype)
-    with torch.no_grad():
-        layer.centres.add_(torch.randn_like(layer.centres))  # not just the presets
-    g = torch.Generator().manual_seed(0)
-    x = (torch.rand(2000, 2, generator=g, dtype=dtype) - 0.5) * torch.tensor([400.0, 200.0], dtype=dtype)
-    ref = layer(x).detach()
-    tol = 1e-9 if dtype == torch.float64 else 2e-3
-    assert torch.allclose(fused_inference(layer)(x), ref, atol=tol, rtol=0)
 
 
 def test_fused_and_plain_runs_agree():

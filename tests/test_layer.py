@@ -39,6 +39,9 @@ def test_matches_direct_formula():
         u = [math.prod(math.exp(-((row[m] - a[n][m]) ** 2) / (2 * b[n][m] ** 2)) for m in range(2)) for n in range(4)]
         expected = sum(u[n] * c[n][0] for n in range(4)) / sum(u)
         assert y[0] == pytest.approx(expected, rel=1e-12)
+    for row, y in zip(x.tolist(), layer.infer(x).tolist(), strict=True):
+        u = [math.prod(math.exp(-((row[m] - a[n][m]) ** 2) / (2 * b[n][m] ** 2)) for m in range(2)) for n in range(4)]
+        assert y[0] == pytest.approx(sum(u[n] * c[n][0] for n in range(4)) / sum(u), rel=1e-12)
 
 
 def test_device_and_dtype_follow_the_module():
@@ -63,6 +66,18 @@ def test_width_floor_applied():
 def test_crossing_width_gives_half_membership_midway():
     b = crossing_width(30.0)
     assert math.exp(-(15.0**2) / (2 * b * b)) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_infer_matches_forward(dtype):
+    layer = random_layer(dtype=dtype)
+    with torch.no_grad():
+        layer.centres.add_(torch.randn_like(layer.centres))  # not just the presets
+    g = torch.Generator().manual_seed(0)
+    x = (torch.rand(2000, 2, generator=g, dtype=dtype) - 0.5) * torch.tensor([400.0, 200.0], dtype=dtype)
+    ref = layer(x).detach()
+    tol = 1e-9 if dtype == torch.float64 else 2e-3
+    assert torch.allclose(layer.infer(x), ref, atol=tol, rtol=0)
 
 
 extreme = st.floats(min_value=-1e300, max_value=1e300, allow_nan=False, allow_infinity=False)
