@@ -3,9 +3,14 @@
     python evaluate.py                                   # the paper's untrained Table 1 on the test suite
     python evaluate.py --controller tuned.json --controller data/paper_controller.json \
         --scenarios data/scenarios/validation.csv --json metrics.json --plots figures/
+    python evaluate.py --paper [--controller runs/NAME/controller.json] [--out docs/figures]
 
 Prints one table row per controller; ``--json`` writes the metrics (one object, or a list with several
 controllers), ``--plots`` writes workspace figures (PNG) of the first scenarios with every controller's path.
+``--paper`` instead redraws the paper's Figs. 7-12 for the canonical scenario (before training, the expert's
+training drive, after training, memberships, singletons) into ``--out``, with the tuned controller given by
+``--controller`` (default: the newest runs/*/controller.json).
+
 The logic lives in :mod:`neurofuzzy.evaluation`.
 """
 
@@ -21,11 +26,13 @@ from neurofuzzy.controller_file import ControllerFileError, load_controller, pap
 from neurofuzzy.evaluation import format_table, run_controller, write_metrics_json
 from neurofuzzy.metrics import suite_metrics
 from neurofuzzy.navigation import RobotConfig
+from neurofuzzy.paper_figures import make_paper_figures
 from neurofuzzy.plots.workspace import plot_workspace, save_figure
 from neurofuzzy.scenarios import TEST_PATH, ScenarioFileError, canonical_scenario, load_scenarios
 
 # --- defaults ------------------------------------------------------------------------------------------
 SCENARIOS = TEST_PATH  # the shipped test suite
+PAPER_FIGURES = Path("figures") / "paper"  # --paper writes here unless --out says otherwise
 N_PLOTS = 3  # workspace figures written by --plots: the canonical scenario plus this many of the suite
 DTYPE = torch.float64
 
@@ -43,8 +50,15 @@ def main(argv: Sequence[str] | None = None) -> list[dict]:
     ap.add_argument("--json", metavar="OUT", help="write the metrics as JSON here (atomically)")
     ap.add_argument("--plots", metavar="DIR", help="write workspace figures (PNG) into this folder")
     ap.add_argument("--n-plots", type=int, default=N_PLOTS, help=f"suite scenarios to plot (default {N_PLOTS})")
-    # room for a later --paper flag (the paper's Figs. 7-9), written by the figures' owner
+    ap.add_argument("--paper", action="store_true", help="redraw the paper's Figs. 7-12 (canonical scenario)")
+    ap.add_argument("--out", default=str(PAPER_FIGURES), metavar="DIR", help="--paper folder (default: %(default)s)")
     a = ap.parse_args(argv)
+    if a.paper:
+        if len(a.controller) > 1:
+            ap.error("--paper takes at most one --controller (the tuned one)")
+        paths = make_paper_figures(a.out, a.controller[0] if a.controller else None)
+        print("\n".join(str(p) for p in paths.values()))
+        return []
 
     torch.set_num_threads(min(2, torch.get_num_threads()))
     config = RobotConfig()

@@ -88,3 +88,21 @@ def test_cli_bad_scenario_file_is_refused(tmp_path):
     )
     assert proc.returncode == 2 and "bad.csv" in proc.stderr and "missing column" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_paper_flag_writes_the_figures(tmp_path):
+
+    tuned = paper_controller(dtype=torch.float64)
+    with torch.no_grad():
+        tuned.singletons.mul_(0.8)
+    save_controller(tuned, tmp_path / "tuned.json")
+    proc = subprocess.run(
+        [sys.executable, "evaluate.py", "--paper", "--controller", str(tmp_path / "tuned.json"),
+         "--out", str(tmp_path / "figs")],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    names = {p.name for p in (tmp_path / "figs").iterdir()}
+    for fig in ("fig07_before_training.png", "fig08_training_drive.png", "fig09_after_training.png",
+                "fig10_memberships_d_obs.png", "fig11_memberships_theta_obs.png", "fig12_singletons.png"):  # fmt: skip
+        assert fig in names
