@@ -1,4 +1,7 @@
-"""neurofuzzy: learn Takagi–Sugeno fuzzy controllers for mobile-robot navigation from expert drives."""
+"""neurofuzzy: learn Takagi–Sugeno fuzzy controllers for mobile-robot navigation from expert drives.
+
+The core (layer, equations, controller file) imports nothing from the robot side; see the README for a map.
+"""
 
 from neurofuzzy.controller_file import (
     ControllerFileError,
@@ -7,14 +10,19 @@ from neurofuzzy.controller_file import (
     paper_controller,
     save_controller,
 )
-from neurofuzzy.equations import manual_gradients
+from neurofuzzy.equations import LearningRates, manual_gradients
 from neurofuzzy.layer import WIDTH_FLOOR, TSFuzzyLayer
+from neurofuzzy.training import TrainConfig, Trainer, TrainingData
 
 __all__ = [
     "WIDTH_FLOOR",
     "ControllerFileError",
+    "LearningRates",
     "RuleBase",
     "TSFuzzyLayer",
+    "TrainConfig",
+    "Trainer",
+    "TrainingData",
     "load_controller",
     "manual_gradients",
     "paper_controller",
