@@ -12,7 +12,9 @@ distance alone would not). It is restricted to the universe because that is wher
 terms (LL at -90 deg, S at 0 units) are half outside it.
 
 Naming: each tuned antecedent Gaussian gets the preset term of highest similarity (ties: the first term in the
-variable's order); the singleton gets the output label whose preset value is nearest (ties: the first label).
+variable's order); a Gaussian that overlaps no preset term on the universe (best similarity below
+:data:`MIN_SIMILARITY`, e.g. one whose centre training pushed outside the universe with a small width) is named
+by the nearest preset centre instead, since the Jaccard index no longer ranks anything there; the singleton gets the output label whose preset value is nearest (ties: the first label).
 
 What the tuned table shows: **each rule stays in its original cell** (rule n is row ``n // 7``, column ``n % 7``
 as in the controller file), and the cell shows the tuned *output* label. A tuned rule's antecedents may come to
@@ -34,6 +36,8 @@ import torch
 from neurofuzzy.controller_file import InputVariable, RuleBase
 from neurofuzzy.layer import TSFuzzyLayer
 
+#: Below this best similarity a Gaussian is named by the nearest preset centre (see the module docstring).
+MIN_SIMILARITY = 1e-3
 #: Fewest grid points used on a universe for the similarity integrals.
 GRID_POINTS = 2001
 #: Grid spacing is at most the smaller width divided by this (so narrow Gaussians are resolved) ...
@@ -91,6 +95,8 @@ def closest_term(
         )
         if s > best:
             best_name, best = term.name, s
+    if best < MIN_SIMILARITY:
+        best_name = min(variable.terms, key=lambda t: abs(stored(t.centre, dtype) - centre)).name
     return best_name, best
 
 

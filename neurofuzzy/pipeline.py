@@ -56,7 +56,7 @@ class RunConfig:
     method: Method = "autograd"
     epochs: int = 15  # per fit (round), before early stopping
     batch_size: int = 1024
-    lr: float = 0.5
+    lr: float = 0.1  # Adam; 0.5 drove 6 of the 21 d_obs widths to the floor (validation suite, same SPL)
     optimizer: str = "Adam"
     gamma_a: float = 0.05
     gamma_b: float = 0.02

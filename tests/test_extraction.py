@@ -126,3 +126,13 @@ def test_extraction_needs_a_rulebase():
     base = paper_controller().rulebase
     with pytest.raises(ValueError, match="N=5"):
         extract_rules(TSFuzzyLayer(2, 5, 1), base)
+
+
+def test_gaussian_pushed_off_the_universe_is_named_by_the_nearest_centre():
+    from neurofuzzy.extraction import closest_term
+
+    d_obs = paper_controller().rulebase.inputs[1]
+    name, similarity = closest_term(d_obs, centre=-6.25, width=1.13)
+    assert similarity < 1e-3
+    assert name == "S"
+    assert closest_term(d_obs, centre=41.0, width=0.2)[0] == "L"
