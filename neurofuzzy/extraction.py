@@ -14,7 +14,8 @@ terms (LL at -90 deg, S at 0 units) are half outside it.
 Naming: each tuned antecedent Gaussian gets the preset term of highest similarity (ties: the first term in the
 variable's order); a Gaussian that overlaps no preset term on the universe (best similarity below
 :data:`MIN_SIMILARITY`, e.g. one whose centre training pushed outside the universe with a small width) is named
-by the nearest preset centre instead, since the Jaccard index no longer ranks anything there; the singleton gets the output label whose preset value is nearest (ties: the first label).
+by the nearest preset centre instead, since the Jaccard index no longer ranks anything there;
+the singleton gets the output label whose preset value is nearest (ties: the first label).
 
 What the tuned table shows: **each rule stays in its original cell** (rule n is row ``n // 7``, column ``n % 7``
 as in the controller file), and the cell shows the tuned *output* label. A tuned rule's antecedents may come to
