@@ -310,8 +310,8 @@ def paper_controller(dtype: torch.dtype | None = None, device: torch.device | st
 # --- writing ---------------------------------------------------------------------------------------------
 
 
-def controller_document(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> dict:
-    """The JSON document of a tuned layer: its rule base plus every rule's own parameters."""
+def rulebase_of(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> RuleBase:
+    """``rulebase``, else the layer's own; checked to fit the layer's shape (raises ValueError otherwise)."""
     base = rulebase if rulebase is not None else layer.rulebase
     if base is None:
         raise ValueError("this layer has no rulebase (load it from a controller file to give it one)")
@@ -320,6 +320,12 @@ def controller_document(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -
             f"layer has N={layer.n_rules}, M={layer.n_inputs}, K={layer.n_outputs}; "
             f"the rulebase needs N={base.n_rules}, M={len(base.inputs)}, K=1"
         )
+    return base
+
+
+def controller_document(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> dict:
+    """The JSON document of a tuned layer: its rule base plus every rule's own parameters."""
+    base = rulebase_of(layer, rulebase)
     rows, cols = base.inputs[base.row_input], base.inputs[base.column_input]
     centres = layer.centres.detach().cpu().double().tolist()
     widths = layer.widths.detach().cpu().double().tolist()

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from neurofuzzy.controller_file import InputVariable, RuleBase
+from neurofuzzy.controller_file import InputVariable, RuleBase, rulebase_of
 from neurofuzzy.layer import TSFuzzyLayer
 
 #: Below this best similarity a Gaussian is named by the nearest preset centre (see the module docstring).
@@ -200,14 +200,7 @@ def extract_rules(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> Extr
     Raises:
         ValueError: the layer has no rule base, or its shape does not fit it.
     """
-    base = rulebase if rulebase is not None else layer.rulebase
-    if base is None:
-        raise ValueError("this layer has no rulebase: extraction needs the preset terms (load a controller file)")
-    if (layer.n_rules, layer.n_inputs, layer.n_outputs) != (base.n_rules, len(base.inputs), 1):
-        raise ValueError(
-            f"layer has N={layer.n_rules}, M={layer.n_inputs}, K={layer.n_outputs}; "
-            f"the rulebase needs N={base.n_rules}, M={len(base.inputs)}, K=1"
-        )
+    base = rulebase_of(layer, rulebase)
     centres = layer.centres.detach().cpu().double().tolist()  # (N, M)
     widths = layer.widths.detach().cpu().double().tolist()  # (N, M)
     singletons = layer.singletons.detach().cpu().double().tolist()  # (N, 1)
