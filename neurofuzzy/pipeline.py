@@ -139,7 +139,6 @@ class TrainingRun:
         self.validation_scenarios = load_scenarios(cfg.validation_scenarios).to(device=self.device, dtype=self.dtype)
 
         self.layer = paper_controller(dtype=self.dtype, device=self.device)
-        self.rulebase = self.layer.rulebase
         train_cfg = TrainConfig(
             method=cfg.method, epochs=cfg.epochs, batch_size=cfg.batch_size, lr=cfg.lr, optimizer=cfg.optimizer,
             gamma_a=cfg.gamma_a, gamma_b=cfg.gamma_b, gamma_c=cfg.gamma_c, step_adaptation=cfg.step_adaptation,

@@ -40,10 +40,6 @@ class TrainingData(NamedTuple):
     def __len__(self) -> int:
         return self.inputs.shape[0]
 
-    def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> TrainingData:
-        w = None if self.weights is None else self.weights.to(device=device, dtype=dtype)
-        return TrainingData(self.inputs.to(device=device, dtype=dtype), self.targets.to(device=device, dtype=dtype), w)
-
     def subset(self, index: torch.Tensor) -> TrainingData:
         w = None if self.weights is None else self.weights[index]
         return TrainingData(self.inputs[index], self.targets[index], w)
