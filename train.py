@@ -21,29 +21,38 @@ from pathlib import Path
 import torch
 from tqdm import tqdm
 
+from neurofuzzy.controller_file import ControllerFileError
+from neurofuzzy.drives import DriveFileError
 from neurofuzzy.pipeline import REPO, RunConfig, TrainingRun, summary_table
+from neurofuzzy.scenarios import ScenarioFileError
 
 DEFAULTS = RunConfig()
+#: Errors that mean the input (files, options, run directory) is wrong: reported in one line, exit code 2.
+BAD_INPUT = (DriveFileError, ScenarioFileError, ControllerFileError, FileNotFoundError, FileExistsError, ValueError)
 
 
 class ProgressBar:
     """A tqdm bar over the epochs of every round (a trainer callback)."""
 
     def __init__(self) -> None:
-        self.bar = tqdm(unit="epoch", dynamic_ncols=True, file=sys.stderr)
+        self.bar: tqdm | None = None
 
     def on_train_start(self, layer, config) -> None:
         pass
 
     def on_epoch_end(self, epoch, layer, scalars) -> None:
+        if self.bar is None:
+            self.bar = tqdm(unit="epoch", dynamic_ncols=True, file=sys.stderr, initial=epoch - 1)
         self.bar.update(1)
         self.bar.set_postfix(val_rmse=f"{scalars['rmse_deg/val']:.2f}", train_rmse=f"{scalars['rmse_deg/train']:.2f}")
 
     def on_round_end(self, round_index, layer, scalars) -> None:
-        self.bar.set_description(f"round {round_index} done")
+        if self.bar is not None:
+            self.bar.set_description(f"round {round_index} done")
 
     def on_train_end(self, layer, config, final_metrics) -> None:
-        self.bar.close()
+        if self.bar is not None:
+            self.bar.close()
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -96,12 +105,20 @@ def main(argv: list[str] | None = None) -> int:
     if args.threads:
         torch.set_num_threads(args.threads)
     if args.resume and not args.out:
-        print("--resume needs --out <run directory>", file=sys.stderr)
+        print("train.py: error: --resume needs --out <run directory>", file=sys.stderr)
         return 2
     out = Path(args.out or REPO / "runs" / time.strftime("%Y%m%d-%H%M%S"))
-    cfg = RunConfig(**{f.name: getattr(args, f.name) for f in fields(RunConfig) if f.name != "out"}, out=str(out))
+    try:
+        cfg = RunConfig(**{f.name: getattr(args, f.name) for f in fields(RunConfig) if f.name != "out"}, out=str(out))
+    except ValueError as e:
+        print(f"train.py: error: {e}", file=sys.stderr)
+        return 2
+    try:
+        run = TrainingRun(cfg, [ProgressBar()], resume=args.resume)  # reads everything; writes nothing yet
+    except BAD_INPUT as e:
+        print(f"train.py: error: {e}", file=sys.stderr)
+        return 2
     setup_logging(out)
-    run = TrainingRun(cfg, [ProgressBar()], resume=args.resume)
     if run.cfg.tensorboard:
         from neurofuzzy.tensorboard import TensorBoardCallback
 

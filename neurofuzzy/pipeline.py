@@ -151,7 +151,6 @@ class TrainingRun:
         if checkpoint is not None:
             self.trainer.load_state_dict(checkpoint["trainer"])
             self.state = RunState(**checkpoint["run"])
-            log.info("resuming %s: round %d, phase %s", self.out, self.state.round, self.state.phase)
         self._clock = time.perf_counter()
 
     def add_callback(self, callback: Any) -> None:
@@ -185,7 +184,10 @@ class TrainingRun:
         """Run (or finish) the whole pipeline; returns the metrics written to ``metrics.json``."""
         st, cfg = self.state, self.cfg
         self.out.mkdir(parents=True, exist_ok=True)
-        if not st.before:
+        if st.before:
+            epoch = self.trainer.state.epoch
+            log.info("resuming %s: round %d, phase %s, epoch %d", self.out, st.round, st.phase, epoch)
+        else:
             st.before = {"imitation_rmse_deg": self.imitation_rmse(), "closed_loop": self.closed_loop()}
             write_text_atomic(self.out / "config.json", json.dumps(asdict(cfg), indent=2) + "\n")
             log.info("data: %s", self.data_summary)

@@ -156,3 +156,19 @@ def test_ctrl_c_leaves_a_checkpoint_and_resume_finishes(small_world, tmp_path):
     resumed = run_script("train.py", "--resume", "--out", str(cut), "--no-tensorboard")
     assert resumed.returncode == 0, resumed.stderr
     assert (cut / "controller.json").read_bytes() == (whole / "controller.json").read_bytes()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--data", "/nonexistent/demos"], "no such drive file or folder"),
+        (["--resume"], "no checkpoint to resume from"),
+        (["--method", "autograd", "--epochs", "-1"], "epochs"),
+    ],
+)
+def test_bad_input_is_a_clear_error_and_writes_nothing(tmp_path, args, message):
+    out = tmp_path / "run"
+    proc = run_script("train.py", "--out", str(out), *args)
+    assert proc.returncode == 2
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+    assert not out.exists()
