@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -196,6 +197,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     import matplotlib as mpl
     import matplotlib.pyplot as plt
 
+    backend = mpl.get_backend()
+    if backend.lower() in {"agg", "pdf", "ps", "svg", "cairo", "template"} or backend.startswith("module://"):
+        print(f"python -m neurofuzzy.teleop: error: it needs a window, but matplotlib's backend is {backend!r} "
+              "(no display?); run it on a desktop or set MPLBACKEND=TkAgg", file=sys.stderr)  # fmt: skip
+        return 2
     for name in _CONFLICTING_KEYMAPS:  # our keys, not matplotlib's quit / home / back / forward
         mpl.rcParams[name] = [k for k in mpl.rcParams[name] if k not in ("q", "r", "left", "right")]
     fig = plt.figure(figsize=(8, 6.5))
