@@ -56,7 +56,10 @@ def main(argv: Sequence[str] | None = None) -> list[dict]:
     if a.paper:
         if len(a.controller) > 1:
             ap.error("--paper takes at most one --controller (the tuned one)")
-        paths = make_paper_figures(a.out, a.controller[0] if a.controller else None)
+        try:
+            paths = make_paper_figures(a.out, a.controller[0] if a.controller else None)
+        except (FileNotFoundError, ControllerFileError) as e:
+            ap.exit(2, f"evaluate.py: error: {e}\n")
         print("\n".join(str(p) for p in paths.values()))
         return []
 
