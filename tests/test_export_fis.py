@@ -1,3 +1,4 @@
+import functools
 import os
 import shutil
 import subprocess
@@ -37,6 +38,25 @@ def trained_like(seed: int = 6) -> torch.nn.Module:
         layer.widths *= torch.exp(0.3 * (2 * torch.rand(21, 2, generator=g, dtype=torch.float64) - 1))
         layer.singletons += 10 * torch.randn(21, 1, generator=g, dtype=torch.float64)
         layer.singletons[0, 0] = 200.0  # r01 (S, LL), a corner of the input space
+    return layer
+
+
+@functools.cache
+def _trained_parameters() -> dict:
+    from neurofuzzy.drives import load_demonstrations
+    from neurofuzzy.pipeline import REPO
+    from neurofuzzy.training import TrainConfig, Trainer, TrainingData
+
+    data = load_demonstrations(REPO / "data" / "demos")
+    trainer = Trainer(paper_controller(dtype=torch.float64), TrainConfig(method="autograd", epochs=8, batch_size=512))
+    trainer.fit(TrainingData(data.inputs, data.targets))
+    return {k: v.clone() for k, v in trainer.layer.state_dict().items()}
+
+
+def trained_on_demos() -> torch.nn.Module:
+    """The paper's controller really trained (8 epochs of Adam on the shipped drives), not just perturbed."""
+    layer = paper_controller(dtype=torch.float64)
+    layer.load_state_dict(_trained_parameters())
     return layer
 
 
@@ -278,8 +298,8 @@ def test_missing_parts_are_named(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("make", [lambda: paper_controller(dtype=torch.float64), trained_like],
-                         ids=["paper", "trained"])
+@pytest.mark.parametrize("make", [lambda: paper_controller(dtype=torch.float64), trained_like, trained_on_demos],
+                         ids=["paper", "perturbed", "trained"])
 def test_octave_evalfis_matches_the_layer(tmp_path, make):
     """Octave's readfis + evalfis on 1,000 random inputs in the universes agree with the float64 layer to
     1e-6 deg (the outputs are not clipped to the output range: the trained one goes above 135 deg)."""

@@ -13,11 +13,12 @@ import torch
 from neurofuzzy.controller_file import paper_controller
 from neurofuzzy.export.fll import fll_text, write_fll
 from neurofuzzy.export.system import describe
-from tests.test_export_fis import layer_output, missing_tool, random_inputs, trained_like
+from tests.test_export_fis import layer_output, missing_tool, random_inputs, trained_like, trained_on_demos
 
 PYFUZZYLITE = "pyfuzzylite==8.0.6"
 CONTROLLERS = pytest.mark.parametrize(
-    "make", [lambda: paper_controller(dtype=torch.float64), trained_like], ids=["paper", "trained"]
+    "make", [lambda: paper_controller(dtype=torch.float64), trained_like, trained_on_demos],
+    ids=["paper", "perturbed", "trained"],
 )
 
 
