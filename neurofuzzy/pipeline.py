@@ -171,8 +171,13 @@ class TrainingRun:
     # --- phases ------------------------------------------------------------------------------------------
 
     def current_data(self) -> TrainingData:
+        """Demonstrations plus every aggregated round. Sample weights are scaled to mean 1, so weighting shifts
+        the emphasis between samples without changing the step size of eq. 14–16 (manual, hybrid)."""
         parts = [TrainingData(a["inputs"], a["targets"], a.get("weights")) for a in self.state.aggregated]
-        return TrainingData.concat([self.train_demos, *parts])
+        data = TrainingData.concat([self.train_demos, *parts])
+        if data.weights is None:
+            return data
+        return TrainingData(data.inputs, data.targets, data.weights / data.weights.mean())
 
     def closed_loop(self) -> dict[str, Any]:
         return evaluate_controller(self.layer, self.validation_scenarios, self.robot)
