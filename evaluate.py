@@ -23,8 +23,7 @@ from pathlib import Path
 import torch
 
 from neurofuzzy.controller_file import ControllerFileError, load_controller, paper_controller
-from neurofuzzy.evaluation import format_table, run_controller, write_metrics_json
-from neurofuzzy.metrics import suite_metrics
+from neurofuzzy.evaluation import evaluate_controller, format_table, run_controller, write_metrics_json
 from neurofuzzy.navigation import RobotConfig
 from neurofuzzy.paper_figures import make_paper_figures
 from neurofuzzy.plots.workspace import plot_workspace, save_figure
@@ -63,7 +62,6 @@ def main(argv: Sequence[str] | None = None) -> list[dict]:
         print("\n".join(str(p) for p in paths.values()))
         return []
 
-    torch.set_num_threads(min(2, torch.get_num_threads()))
     config = RobotConfig()
     try:
         scenarios = load_scenarios(a.scenarios)
@@ -74,10 +72,7 @@ def main(argv: Sequence[str] | None = None) -> list[dict]:
     except (ScenarioFileError, ControllerFileError) as e:
         ap.exit(2, f"evaluate.py: error: {e}\n")
 
-    rows = []
-    for name, ctrl in controllers.items():
-        result = run_controller(ctrl, scenarios, config)
-        rows.append({"controller": name, **suite_metrics(result, scenarios, config)})
+    rows = [{"controller": name, **evaluate_controller(ctrl, scenarios, config)} for name, ctrl in controllers.items()]
     print(f"scenarios: {a.scenarios} ({len(scenarios)})")
     print(format_table(rows))
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 
 from neurofuzzy.evaluation import run_controller
-from neurofuzzy.expert import ScriptedExpert
+from neurofuzzy.expert import ScriptedExpert, label_trajectory
 from neurofuzzy.navigation import RepulsiveController, RobotConfig
 from neurofuzzy.scenarios import Scenarios
 from neurofuzzy.simulator import Outcome
@@ -50,25 +50,12 @@ def aggregate(
     """
     result = run_controller(controller, scenarios, config, record=True)
     tr = result.trajectory
-    steps = torch.arange(tr.x.shape[0], device=tr.x.device).unsqueeze(1)  # (T+1, 1)
-    keep = tr.active & tr.seen & (steps % stride == 0)  # (T+1, R)
-    t_idx, r_idx = keep.nonzero(as_tuple=True)
-    s = scenarios.to(device=tr.x.device, dtype=tr.x.dtype)
-    labels = expert.theta_rep_label(
-        tr.x[t_idx, r_idx],
-        tr.y[t_idx, r_idx],
-        tr.theta[t_idx, r_idx],
-        s.goal_x[r_idx],
-        s.goal_y[r_idx],
-        s.obstacle_x[r_idx],
-        s.obstacle_y[r_idx],
-        s.obstacle_r[r_idx],
-    ).clamp(-label_limit, label_limit)
-    inputs = torch.stack([tr.theta_obs[t_idx, r_idx], tr.d_obs[t_idx, r_idx]], dim=-1)  # (S, 2)
+    # run_controller drove the scenarios in the controller's dtype and on its device: label them there too
+    labels = label_trajectory(expert, tr, scenarios.to(device=tr.x.device, dtype=tr.x.dtype), stride)
     outcome = result.outcome.to("cpu")
     stats = {
         "success_rate": float((outcome == Outcome.GOAL).double().mean()),
         "collision_rate": float((outcome == Outcome.COLLISION).double().mean()),
-        "samples": float(inputs.shape[0]),
+        "samples": float(labels.inputs.shape[0]),
     }
-    return TrainingData(inputs, labels.unsqueeze(-1)), stats
+    return TrainingData(labels.inputs, labels.targets.clamp(-label_limit, label_limit)), stats

@@ -310,7 +310,7 @@ def paper_controller(dtype: torch.dtype | None = None, device: torch.device | st
 # --- writing ---------------------------------------------------------------------------------------------
 
 
-def rulebase_of(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> RuleBase:
+def layer_rulebase(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> RuleBase:
     """``rulebase``, else the layer's own; checked to fit the layer's shape (raises ValueError otherwise)."""
     base = rulebase if rulebase is not None else layer.rulebase
     if base is None:
@@ -325,7 +325,7 @@ def rulebase_of(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> RuleBa
 
 def controller_document(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> dict:
     """The JSON document of a tuned layer: its rule base plus every rule's own parameters."""
-    base = rulebase_of(layer, rulebase)
+    base = layer_rulebase(layer, rulebase)
     rows, cols = base.inputs[base.row_input], base.inputs[base.column_input]
     centres = layer.centres.detach().cpu().double().tolist()
     widths = layer.widths.detach().cpu().double().tolist()

@@ -45,7 +45,15 @@ import torch
 from torch.utils.data import Dataset
 
 from neurofuzzy.atomic import atomic_path
-from neurofuzzy.navigation import RobotConfig, attraction_angle, invert_steering, perceive, wrap_angle
+from neurofuzzy.navigation import (
+    DEFAULT_CONFIG,
+    RobotConfig,
+    attraction_angle,
+    invert_steering,
+    perceive,
+    steer,
+    theta_rep_for_heading,
+)
 
 #: The columns every drive file has, in the order they are written.
 DRIVE_COLUMNS: tuple[str, ...] = (
@@ -71,8 +79,6 @@ SATURATION_ATOL = 1e-6
 INTENT_TOLERANCE = 1e-3
 
 SaturatedPolicy = Literal["intent", "drop"]
-#: The robot the drives are read with unless told otherwise.
-DEFAULT_CONFIG = RobotConfig()
 
 
 class DriveFileError(ValueError):
@@ -298,9 +304,7 @@ def label_drive(
     theta_rep = inverse.theta_rep.clone()
     if drive.theta_des is not None:
         # The intent must reproduce the commanded phi wherever phi is not saturated.
-        phi_from_intent = (config.k_phi * wrap_angle(drive.theta_des - drive.theta)).clamp(
-            -config.phi_max, config.phi_max
-        )
+        phi_from_intent = steer(drive.theta_des, drive.theta, config)
         off = ((phi_from_intent - drive.phi).abs() > INTENT_TOLERANCE).nonzero()
         if off.numel():
             row = int(off[0])
@@ -311,7 +315,7 @@ def label_drive(
                 f"(k_phi={config.k_phi}, phi_max={config.phi_max_deg} deg)"
             )
     if saturated == "intent" and drive.theta_des is not None:
-        from_intent = -torch.rad2deg(wrap_angle(drive.theta_des - theta_att))
+        from_intent = theta_rep_for_heading(theta_att, drive.theta_des)
         theta_rep = torch.where(inverse.saturated, from_intent, theta_rep)
     else:
         theta_rep = torch.where(inverse.saturated, torch.full_like(theta_rep, math.nan), theta_rep)

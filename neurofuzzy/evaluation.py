@@ -11,9 +11,9 @@ import torch
 from neurofuzzy.atomic import write_text_atomic
 from neurofuzzy.layer import TSFuzzyLayer
 from neurofuzzy.metrics import METRIC_KEYS, suite_metrics
-from neurofuzzy.navigation import RepulsiveController, RobotConfig
+from neurofuzzy.navigation import DEFAULT_CONFIG, RepulsiveController, RobotConfig
 from neurofuzzy.scenarios import Scenarios
-from neurofuzzy.simulator import DEFAULT_CONFIG, SimulationResult, simulate
+from neurofuzzy.simulator import SimulationResult, simulate
 
 
 def _dtype_of(controller: RepulsiveController) -> torch.dtype | None:

@@ -44,9 +44,16 @@ import torch
 
 from neurofuzzy.drives import write_drive
 from neurofuzzy.geometry import tangent_arc_tangent
-from neurofuzzy.navigation import RobotConfig, attraction_angle, steer, wrap_angle
+from neurofuzzy.navigation import (
+    DEFAULT_CONFIG,
+    RobotConfig,
+    attraction_angle,
+    steer,
+    theta_rep_for_heading,
+    wrap_angle,
+)
 from neurofuzzy.scenarios import Scenarios, load_scenarios
-from neurofuzzy.simulator import DEFAULT_CONFIG, Outcome, RobotState, SimulationResult, Trajectory, simulate
+from neurofuzzy.simulator import Outcome, RobotState, SimulationResult, Trajectory, simulate
 
 #: Default clearance margin (units) the expert keeps from the obstacle surface.
 DEFAULT_MARGIN = 2.0
@@ -168,8 +175,7 @@ class ScriptedExpert:
         (see :meth:`desired_heading`). All arguments broadcast.
         """
         theta_des = self.desired_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r, heading=theta)
-        theta_att = attraction_angle(x, y, goal_x, goal_y)
-        return torch.rad2deg(wrap_angle(theta_att - theta_des))
+        return theta_rep_for_heading(attraction_angle(x, y, goal_x, goal_y), theta_des)
 
 
 class Labels(NamedTuple):
@@ -181,21 +187,26 @@ class Labels(NamedTuple):
     step: torch.Tensor  # (S,) int64, the trajectory row
 
 
-def label_trajectory(expert: ScriptedExpert, trajectory: Trajectory, scenarios: Scenarios) -> Labels:
+def label_trajectory(
+    expert: ScriptedExpert, trajectory: Trajectory, scenarios: Scenarios, stride: int = 1
+) -> Labels:
     """Label every state a recorded run visited with the obstacle seen (rows where the robot was still
     running) with what the expert would have commanded there: the DAgger step "ask the expert".
 
     ``trajectory`` is the ``(T+1, R)`` record of :func:`neurofuzzy.simulator.simulate` on ``scenarios``
-    (``record=True``), whatever drove it. Samples are ordered by scenario, then step.
+    (``record=True``), whatever drove it; ``stride`` keeps only every ``stride``-th step (neighbouring steps
+    are nearly the same state). Samples are ordered by step, then scenario; only they are labelled.
     """
     tr, s = trajectory, scenarios
-    keep = (tr.active & tr.seen).T  # (R, T+1) scenario-major order
+    steps = torch.arange(tr.x.shape[0], device=tr.x.device).unsqueeze(1)  # (T+1, 1)
+    keep = tr.active & tr.seen & (steps % stride == 0)  # (T+1, R)
+    step, scenario = keep.nonzero(as_tuple=True)
     labels = expert.theta_rep_label(
-        tr.x, tr.y, tr.theta, s.goal_x, s.goal_y, s.obstacle_x, s.obstacle_y, s.obstacle_r
-    ).T  # (R, T+1)
-    scenario, step = keep.nonzero(as_tuple=True)
-    inputs = torch.stack([tr.theta_obs.T[keep], tr.d_obs.T[keep]], dim=-1)  # (S, 2)
-    return Labels(inputs, labels[keep].unsqueeze(-1), scenario, step)
+        tr.x[step, scenario], tr.y[step, scenario], tr.theta[step, scenario],
+        *(getattr(s, c)[scenario] for c in ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")),
+    )  # (S,)  # fmt: skip
+    inputs = torch.stack([tr.theta_obs[step, scenario], tr.d_obs[step, scenario]], dim=-1)  # (S, 2)
+    return Labels(inputs, labels.unsqueeze(-1), scenario, step)
 
 
 def drive(expert: ScriptedExpert, scenarios: Scenarios, config: RobotConfig | None = None) -> SimulationResult:

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from neurofuzzy.controller_file import InputVariable, RuleBase, rulebase_of
+from neurofuzzy.controller_file import InputVariable, RuleBase, layer_rulebase
 from neurofuzzy.layer import TSFuzzyLayer
 
 #: Below this best similarity a Gaussian is named by the nearest preset centre (see the module docstring).
@@ -200,7 +200,7 @@ def extract_rules(layer: TSFuzzyLayer, rulebase: RuleBase | None = None) -> Extr
     Raises:
         ValueError: the layer has no rule base, or its shape does not fit it.
     """
-    base = rulebase_of(layer, rulebase)
+    base = layer_rulebase(layer, rulebase)
     centres = layer.centres.detach().cpu().double().tolist()  # (N, M)
     widths = layer.widths.detach().cpu().double().tolist()  # (N, M)
     singletons = layer.singletons.detach().cpu().double().tolist()  # (N, 1)

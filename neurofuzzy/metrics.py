@@ -27,9 +27,9 @@ import math
 import torch
 
 from neurofuzzy.geometry import shortest_path_length
-from neurofuzzy.navigation import RobotConfig
+from neurofuzzy.navigation import DEFAULT_CONFIG, RobotConfig
 from neurofuzzy.scenarios import Scenarios
-from neurofuzzy.simulator import DEFAULT_CONFIG, Outcome, SimulationResult
+from neurofuzzy.simulator import Outcome, SimulationResult
 
 #: The keys of :func:`suite_metrics`, in table order.
 METRIC_KEYS = (

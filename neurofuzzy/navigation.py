@@ -13,8 +13,8 @@ variable       meaning                                                unit
 ``theta_rep``  repulsive angle, **positive = turn clockwise/right**   degrees
 =============  =====================================================  ========
 
-The two sign conversions between the world frame and the fuzzy variables live in
-:func:`theta_obs_from_bearing` and :func:`heading_offset_from_theta_rep`, and nowhere else.
+The sign conversions between the world frame and the fuzzy variables live in :func:`theta_obs_from_bearing`,
+:func:`heading_offset_from_theta_rep` and its inverse :func:`theta_rep_for_heading`, and nowhere else.
 """
 
 from __future__ import annotations
@@ -73,6 +73,10 @@ class RobotConfig:
         return self.wheelbase / math.tan(self.phi_max)
 
 
+#: The default constants, shared by every module that takes a ``config``.
+DEFAULT_CONFIG = RobotConfig()
+
+
 def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
     """Wrap radians into [-pi, pi)."""
     return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
@@ -89,6 +93,12 @@ def theta_obs_from_bearing(bearing_ccw: torch.Tensor) -> torch.Tensor:
 def heading_offset_from_theta_rep(theta_rep_deg: torch.Tensor) -> torch.Tensor:
     """World heading offset (rad, ccw positive) for a fuzzy ``theta_rep`` (deg, positive = clockwise)."""
     return -torch.deg2rad(theta_rep_deg)
+
+
+def theta_rep_for_heading(theta_att: torch.Tensor, theta_or: torch.Tensor) -> torch.Tensor:
+    """The fuzzy ``theta_rep`` (deg) that turns the attraction ``theta_att`` into the orientation ``theta_or``
+    (both rad): the inverse of :func:`compose`, and of :func:`heading_offset_from_theta_rep`."""
+    return -torch.rad2deg(wrap_angle(theta_or - theta_att))
 
 
 # --- the law ---------------------------------------------------------------------------------------------
@@ -150,9 +160,7 @@ def invert_steering(
     At a saturated step (``abs(phi) >= phi_max - atol``) the law is not invertible: any heading error beyond
     phi_max / k_phi gives the same phi, so ``theta_rep`` there is only the value at the edge of saturation.
     """
-    theta_or = theta + phi / config.k_phi
-    heading_offset = wrap_angle(theta_or - theta_att)
-    theta_rep = -torch.rad2deg(heading_offset)  # inverse of heading_offset_from_theta_rep
+    theta_rep = theta_rep_for_heading(theta_att, theta + phi / config.k_phi)
     saturated = phi.abs() >= config.phi_max - atol
     return SteeringInverse(theta_rep, saturated)
 

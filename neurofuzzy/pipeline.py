@@ -37,6 +37,7 @@ from neurofuzzy.controller_file import paper_controller, save_controller
 from neurofuzzy.drives import DemonstrationSet, load_demonstrations, split_by_drive
 from neurofuzzy.evaluation import evaluate_controller, format_table
 from neurofuzzy.expert import ScriptedExpert
+from neurofuzzy.metrics import METRIC_KEYS
 from neurofuzzy.navigation import RobotConfig
 from neurofuzzy.scenarios import TRAIN_PATH, VALIDATION_PATH, Scenarios, load_scenarios
 from neurofuzzy.training import Method, TrainConfig, Trainer, TrainingData, evaluate_loss
@@ -212,7 +213,7 @@ class TrainingRun:
             elif st.phase == "evaluate":
                 metrics = self.closed_loop()
                 metrics["imitation_rmse_deg"] = self.imitation_rmse()
-                metrics["samples"] = len(self.current_data())
+                metrics["samples"] = len(self.train_demos) + sum(len(a["targets"]) for a in st.aggregated)
                 metrics["best_epoch"] = self.trainer.state.best_epoch
                 st.rounds.append(metrics)
                 key = _round_key(metrics, cfg.clearance_target)
@@ -254,11 +255,13 @@ class TrainingRun:
         return self.finish()
 
     def finish(self) -> dict[str, Any]:
-        """Restore the best round, write controller.json, the exports and metrics.json; return the metrics."""
+        """Restore the best round, write controller.json, the exports and metrics.json; return the metrics.
+
+        The "after" figures are the best round's own, measured when it was evaluated (same parameters)."""
         st = self.state
-        if st.best_parameters is not None:
-            self.layer.load_state_dict(st.best_parameters)
-        after = {"imitation_rmse_deg": self.imitation_rmse(), "closed_loop": self.closed_loop()}
+        self.layer.load_state_dict(st.best_parameters)
+        best = st.rounds[st.best_round]
+        after = {"imitation_rmse_deg": best["imitation_rmse_deg"], "closed_loop": {k: best[k] for k in METRIC_KEYS}}
         save_controller(self.layer, self.out / "controller.json")
         exports = self.export()
         metrics = {

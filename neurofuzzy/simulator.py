@@ -65,11 +65,8 @@ from typing import NamedTuple
 
 import torch
 
-from neurofuzzy.navigation import RepulsiveController, RobotConfig, command, perceive, wrap_angle
+from neurofuzzy.navigation import DEFAULT_CONFIG, RepulsiveController, RobotConfig, command, perceive, wrap_angle
 from neurofuzzy.scenarios import Scenarios
-
-#: The default constants (a frozen dataclass, shared).
-DEFAULT_CONFIG = RobotConfig()
 
 
 class Outcome(IntEnum):

@@ -34,9 +34,9 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from neurofuzzy.drives import write_drive
-from neurofuzzy.navigation import RobotConfig
+from neurofuzzy.navigation import DEFAULT_CONFIG, RobotConfig
 from neurofuzzy.scenarios import CANONICAL_PATH, Scenarios, load_scenarios
-from neurofuzzy.simulator import DEFAULT_CONFIG, BatchRobots, Outcome
+from neurofuzzy.simulator import BatchRobots, Outcome
 
 #: matplotlib's default key bindings that the teleop keys would otherwise trigger (quit, home, back, forward).
 _CONFLICTING_KEYMAPS = ("keymap.quit", "keymap.home", "keymap.back", "keymap.forward")

@@ -44,9 +44,13 @@ from torch.utils.tensorboard import SummaryWriter
 from torch.utils.tensorboard._utils import figure_to_image
 from torch.utils.tensorboard.summary import hparams
 
+from neurofuzzy.evaluation import run_controller
+from neurofuzzy.extraction import extract_rules
 from neurofuzzy.layer import TSFuzzyLayer
 from neurofuzzy.navigation import RobotConfig
 from neurofuzzy.plots.controller import plot_control_surface, plot_memberships, plot_singletons
+from neurofuzzy.plots.workspace import plot_workspace
+from neurofuzzy.simulator import Outcome
 
 log = logging.getLogger(__name__)
 
@@ -95,23 +99,16 @@ def rule_table_markdown(layer: TSFuzzyLayer) -> str:
     (the label nearest the tuned singleton), with the singleton in the output's unit; a rule whose label changed
     shows ``old→new``. Below the table, the rules whose Gaussians now resemble another preset term.
     """
-    base = layer.rulebase
-    if base is None:
-        raise ValueError("the layer has no rulebase: load it from a controller file")
+    extraction = extract_rules(layer)  # raises for a layer without a rulebase
+    base = extraction.rulebase
     rows, cols = base.inputs[base.row_input], base.inputs[base.column_input]
     c = layer.singletons.detach().to("cpu", torch.float64)[:, 0].tolist()
+    labels = [r.label for r in extraction.rules]
     moved: list[str] = []
-    try:
-        from neurofuzzy.extraction import extract_rules
-    except ImportError:  # pragma: no cover - extraction is part of the package; kept for partial checkouts
-        labels = [min(base.labels, key=lambda k, v=v: abs(base.labels[k] - v)) for v in c]
-    else:
-        extraction = extract_rules(layer)
-        labels = [r.label for r in extraction.rules]
-        for r in extraction.moved_rules:
-            now = ", ".join(f"{a.input} {a.preset_term}→{a.term} (similarity {_similarity(a.similarity)})"
-                            for a in r.antecedents if a.term != a.preset_term)
-            moved.append(f"- {r.rule} ({r.row_term}, {r.column_term}): {now}")
+    for r in extraction.moved_rules:
+        now = ", ".join(f"{a.input} {a.preset_term}→{a.term} (similarity {_similarity(a.similarity)})"
+                        for a in r.antecedents if a.term != a.preset_term)
+        moved.append(f"- {r.rule} ({r.row_term}, {r.column_term}): {now}")
     lines = [
         f"| {rows.name} \\ {cols.name} | " + " | ".join(t.name for t in cols.terms) + " |",
         "|---" * (len(cols.terms) + 1) + "|",
@@ -159,7 +156,6 @@ class TensorBoardCallback:
         self.n_trajectories = n_trajectories
         self.writer = SummaryWriter(log_dir=str(self.log_dir))
         self.last_epoch = 0
-        self._warned_no_simulator = False
 
     # --- the protocol ------------------------------------------------------------------------------------
 
@@ -232,18 +228,8 @@ class TensorBoardCallback:
 
     def trajectory_figure(self, layer: TSFuzzyLayer) -> list[Figure] | None:
         """Closed-loop drives of the first ``n_trajectories`` scenarios, a figure each (tiled into one image
-        for TensorBoard); None when no scenarios were given or the simulator is missing."""
+        for TensorBoard); None when no scenarios were given."""
         if self.scenarios is None or self.n_trajectories == 0:
-            return None
-        try:
-            from neurofuzzy.evaluation import run_controller
-            from neurofuzzy.plots.workspace import plot_workspace
-            from neurofuzzy.simulator import Outcome
-        except ImportError as exc:
-            if not self._warned_no_simulator:
-                log.warning("TensorBoard: no trajectories figure, the simulator or workspace plot is missing (%s)",
-                            exc)
-                self._warned_no_simulator = True
             return None
         suite = self.scenarios.select(slice(0, self.n_trajectories))
         with torch.no_grad():  # simulate() runs single-threaded on CPU

@@ -160,18 +160,24 @@ class Trainer:
 
     def fill_gradients(self, batch: TrainingData) -> float:
         """Write dV/dz of the batch into every ``p.grad``; return the batch loss V."""
+        loss = self._write_gradients(batch)
+        if loss is None:
+            with torch.no_grad():
+                loss = weighted_loss(self.layer(batch.inputs), batch.targets.to(self.layer.singletons), batch.weights)
+        return float(loss)
+
+    def _write_gradients(self, batch: TrainingData) -> torch.Tensor | None:
+        """The gradient source: fill every ``p.grad``; return the loss when computing it was free (autograd)."""
         layer = self.layer
         if self.config.method == "autograd":
             self.optimizer.zero_grad(set_to_none=False)
             loss = weighted_loss(layer(batch.inputs), batch.targets.to(layer.singletons), batch.weights)
             loss.backward()
-            return loss.item()
-        with torch.no_grad():
-            grads = manual_gradients(layer, batch.inputs, batch.targets, batch.weights)
-            for p, g in zip((layer.centres, layer.widths, layer.singletons), grads, strict=True):
-                p.grad = g
-            loss = weighted_loss(layer(batch.inputs), batch.targets.to(layer.singletons), batch.weights)
-        return float(loss)
+            return loss.detach()
+        grads = manual_gradients(layer, batch.inputs, batch.targets, batch.weights)
+        for p, g in zip((layer.centres, layer.widths, layer.singletons), grads, strict=True):
+            p.grad = g
+        return None
 
     # --- one epoch ---------------------------------------------------------------------------------------
 
@@ -186,7 +192,7 @@ class Trainer:
         grad_sq = dict.fromkeys(GROUPS, 0.0)
         n_batches = 0
         for start in range(0, len(data), cfg.batch_size):
-            self.fill_gradients(data.subset(order[start : start + cfg.batch_size]))
+            self._write_gradients(data.subset(order[start : start + cfg.batch_size]))
             for g, p in zip(GROUPS, (layer.centres, layer.widths, layer.singletons), strict=True):
                 grad_sq[g] += float(p.grad.square().sum())
             self.optimizer.step()

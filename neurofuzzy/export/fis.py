@@ -43,10 +43,10 @@ from pathlib import Path
 import torch
 
 from neurofuzzy.atomic import write_text_atomic
+from neurofuzzy.controller_file import Term
 from neurofuzzy.export.system import (
     ConstantTerm,
     FuzzySystem,
-    GaussianTerm,
     SystemInput,
     SystemOutput,
     Variant,
@@ -203,7 +203,7 @@ def _variable(p: _Parser, section: str, header: int, body: list, output: bool) -
     n_mfs = p.integer(value, line, "NumMFs")
     if n_mfs < 1:
         raise p.fail(line, f"NumMFs: expected at least 1, got {n_mfs}")
-    terms: list[GaussianTerm | ConstantTerm] = []
+    terms: list[Term | ConstantTerm] = []
     for j in range(1, n_mfs + 1):
         line, value = _need(p, keys, f"MF{j}", section, header)
         match = _MF.match(value)
@@ -220,7 +220,7 @@ def _variable(p: _Parser, section: str, header: int, body: list, output: bool) -
                 raise p.fail(line, f"MF{j}: expected 'gaussmf' with [sigma centre], got {mf_type!r} {params}")
             if not params[0] > 0:
                 raise p.fail(line, f"MF{j}: gaussmf sigma must be > 0, got {params[0]}")
-            terms.append(GaussianTerm(mf_name, params[1], params[0]))
+            terms.append(Term(mf_name, params[1], params[0]))
     extra = sorted(set(keys) - {"Name", "Range", "NumMFs"} - {f"MF{j}" for j in range(1, n_mfs + 1)})
     if extra:
         raise p.fail(keys[extra[0]][0], f"[{section}]: unexpected {extra[0]} (NumMFs={n_mfs})")

@@ -28,13 +28,6 @@ Variant = Literal["auto", "shared", "per-rule"]
 
 
 @dataclass(frozen=True)
-class GaussianTerm:
-    name: str
-    centre: float
-    width: float
-
-
-@dataclass(frozen=True)
 class ConstantTerm:
     name: str
     value: float
@@ -44,7 +37,7 @@ class ConstantTerm:
 class SystemInput:
     name: str
     range: tuple[float, float]
-    terms: tuple[GaussianTerm, ...]
+    terms: tuple[Term, ...]
 
 
 @dataclass(frozen=True)
@@ -104,7 +97,7 @@ def describe(layer: TSFuzzyLayer, name: str = "neurofuzzy", variant: Variant = "
             SystemInput(
                 f"in{m + 1}",
                 _span([centres[n][m] for n in range(n_rules)], [widths[n][m] for n in range(n_rules)]),
-                tuple(GaussianTerm(f"r{n + 1:02d}", centres[n][m], widths[n][m]) for n in range(n_rules)),
+                tuple(Term(f"r{n + 1:02d}", centres[n][m], widths[n][m]) for n in range(n_rules)),
             )
             for m in range(layer.n_inputs)
         )
@@ -136,7 +129,7 @@ def describe(layer: TSFuzzyLayer, name: str = "neurofuzzy", variant: Variant = "
                 antecedent_index[n][m] = index[t.name]
         else:
             terms = tuple(
-                GaussianTerm(f"{base.rule_name(n)}_{r.antecedents[m].term}", centres[n][m], widths[n][m])
+                Term(f"{base.rule_name(n)}_{r.antecedents[m].term}", centres[n][m], widths[n][m])
                 for n, r in enumerate(extraction.rules)
             )
             for n in range(n_rules):
@@ -163,9 +156,9 @@ def describe(layer: TSFuzzyLayer, name: str = "neurofuzzy", variant: Variant = "
     return FuzzySystem(name, tuple(inputs), output, rules)
 
 
-def _stored_term(term: Term, dtype: torch.dtype) -> GaussianTerm:
+def _stored_term(term: Term, dtype: torch.dtype) -> Term:
     """A preset term with its numbers as the layer stores them (so the file matches the layer exactly)."""
-    return GaussianTerm(term.name, stored(term.centre, dtype), stored(term.width, dtype))
+    return Term(term.name, stored(term.centre, dtype), stored(term.width, dtype))
 
 
 def _span(centres: list[float], widths: list[float]) -> tuple[float, float]:
@@ -216,7 +209,7 @@ def rulebase_of(system: FuzzySystem) -> RuleBase | None:
     if any(len(set(ns)) != len(ns) for ns in names):
         return None
     inputs = tuple(
-        InputVariable(v.name, "", v.range, tuple(Term(t.name, t.centre, t.width) for t in v.terms))
+        InputVariable(v.name, "", v.range, v.terms)
         for v in system.inputs
     )
     labels = {t.name: t.value for t in system.output.terms}

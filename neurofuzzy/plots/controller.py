@@ -15,33 +15,18 @@ import torch
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from neurofuzzy.controller_file import RuleBase
+from neurofuzzy.controller_file import RuleBase, layer_rulebase
+from neurofuzzy.extraction import gaussian
 from neurofuzzy.layer import TSFuzzyLayer
 
 #: Colour cycle for terms and rule rows (tab10).
 _COLOURS = [f"C{i}" for i in range(10)]
 
 
-def _rulebase(layer: TSFuzzyLayer, rulebase: RuleBase | None) -> RuleBase:
-    base = rulebase if rulebase is not None else layer.rulebase
-    if base is None:
-        raise ValueError("the layer has no rulebase: load it from a controller file or pass rulebase=")
-    if (layer.n_rules, layer.n_inputs) != (base.n_rules, len(base.inputs)):
-        raise ValueError(
-            f"layer has N={layer.n_rules} rules and M={layer.n_inputs} inputs; "
-            f"the rulebase has N={base.n_rules}, M={len(base.inputs)}"
-        )
-    return base
-
-
 def _params(layer: TSFuzzyLayer) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Centres (N, M), widths (N, M) and singletons (N, K) as float64 numpy arrays on the CPU."""
     params = (layer.centres, layer.widths, layer.singletons)
     return tuple(p.detach().to("cpu", torch.float64).numpy() for p in params)
-
-
-def _gauss(x: np.ndarray, centre: float, width: float) -> np.ndarray:
-    return np.exp(-((x - centre) ** 2) / (2.0 * width**2))
 
 
 def _unit(unit: str) -> str:
@@ -56,7 +41,7 @@ def _draw_memberships(ax: Axes, layer: TSFuzzyLayer, base: RuleBase, m: int, tit
     centres, widths, _ = _params(layer)
     term_index = {t.name: i for i, t in enumerate(var.terms)}
     for i, term in enumerate(var.terms):
-        ax.plot(x, _gauss(x, term.centre, term.width), ls="--", lw=1.0, color="0.55",
+        ax.plot(x, gaussian(x, term.centre, term.width), ls="--", lw=1.0, color="0.55",
                 label="preset terms" if i == 0 else None)
         ax.annotate(term.name, (term.centre, 1.02), ha="center", va="bottom", fontsize=7, color="0.35",
                     annotation_clip=False)
@@ -64,7 +49,7 @@ def _draw_memberships(ax: Axes, layer: TSFuzzyLayer, base: RuleBase, m: int, tit
     for n in range(base.n_rules):
         term = base.rule_terms(n)[var.name]
         colour = _COLOURS[term_index[term] % len(_COLOURS)]
-        ax.plot(x, _gauss(x, centres[n, m], widths[n, m]), lw=1.2, color=colour, alpha=0.85,
+        ax.plot(x, gaussian(x, centres[n, m], widths[n, m]), lw=1.2, color=colour, alpha=0.85,
                 label=f"rules from {term}" if term not in labelled else None)
         labelled.add(term)
     ax.set_xlim(lo, hi)
@@ -95,14 +80,14 @@ def plot_memberships(
     Returns:
         A Figure with one row per input and one column (or two: before | after).
     """
-    base = _rulebase(layer, rulebase)
+    base = layer_rulebase(layer, rulebase)
     rows = list(range(len(base.inputs))) if inputs is None else list(inputs)
     for m in rows:
         if not 0 <= m < len(base.inputs):
             raise ValueError(f"input index {m} out of range for {len(base.inputs)} inputs")
     layers = [(before, "before training"), (layer, "after training")] if before is not None else [(layer, "")]
     if before is not None:
-        _rulebase(before, base)
+        layer_rulebase(before, base)
     ncols = len(layers)
     fig = Figure(figsize=figsize or (5.2 * ncols, 2.6 * len(rows)), layout="constrained")
     axes = fig.subplots(len(rows), ncols, squeeze=False)
@@ -158,13 +143,13 @@ def plot_singletons(
     Returns:
         A Figure with one panel (or two, before above after, sharing the output axis).
     """
-    base = _rulebase(layer, rulebase)
+    base = layer_rulebase(layer, rulebase)
     if before is not None:
         layers = [(before, "singletons before training"), (layer, "singletons after training")]
     else:
         layers = [(layer, "singletons")]
     if before is not None:
-        _rulebase(before, base)
+        layer_rulebase(before, base)
     fig = Figure(figsize=figsize or (8.0, 2.8 * len(layers)), layout="constrained")
     axes = fig.subplots(len(layers), 1, squeeze=False, sharex=True)
     for ax, (lay, title) in zip(axes[:, 0], layers, strict=True):
@@ -204,10 +189,10 @@ def plot_control_surface(
     counter-clockwise/left), with a colour bar in the output's unit; the rule centres are marked. With
     ``before``, the untrained surface is drawn on the left with the same colour scale.
     """
-    base = _rulebase(layer, rulebase)
+    base = layer_rulebase(layer, rulebase)
     layers = [(before, "before training"), (layer, "after training")] if before is not None else [(layer, "")]
     if before is not None:
-        _rulebase(before, base)
+        layer_rulebase(before, base)
     cx, rx = base.inputs[base.column_input], base.inputs[base.row_input]
     vmax = max(abs(v) for v in base.output_universe)
     fig = Figure(figsize=figsize or (4.6 * len(layers) + 0.8, 3.4), layout="constrained")
