@@ -25,6 +25,7 @@ import torch
 
 from neurofuzzy.fuzzy.grid import grid_layer, to_raw_units_
 from neurofuzzy.fuzzy.memberships import check_membership
+from neurofuzzy.fuzzy.variables import attach_variables
 from neurofuzzy.learn.hybrid import METHODS, fit_layer
 
 try:  # scikit-learn is optional
@@ -215,6 +216,9 @@ class ANFISRegressor(RegressorMixin, BaseEstimator):
         )  # fmt: skip
         to_raw_units_(layer, x_mean, x_scale, y_mean, y_scale)
         self.layer_ = layer.cpu().eval()
+        names = getattr(self, "feature_names_in_", None)  # scikit-learn sets it for a DataFrame X
+        if names is not None:
+            attach_variables(self.layer_, input_names=[str(n) for n in names], universes=layer.variables.universes)
         self.history_ = result.history
         self.best_epoch_ = result.best_epoch
         lows, highs = x_train.amin(0).tolist(), x_train.amax(0).tolist()

@@ -164,12 +164,15 @@ def test_invalid_json_names_line(tmp_path):
         load_controller(path)
 
 
-def test_saving_a_bare_layer_is_refused(tmp_path):
+def test_a_bare_layer_saves_as_a_generic_controller(tmp_path):
+    """A layer without a rule base is saved in the generic layout (tests/test_generic_file.py has the details)."""
     from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 
-    with pytest.raises(ValueError, match="no rulebase"):
-        save_controller(TSFuzzyLayer(2, 21, 1), tmp_path / "x.json")
-    assert not (tmp_path / "x.json").exists()
+    layer = TSFuzzyLayer(2, 21, 1, dtype=torch.float64)
+    save_controller(layer, tmp_path / "x.json")
+    back = load_controller(tmp_path / "x.json")
+    assert json.loads((tmp_path / "x.json").read_text())["layout"] == "generic"
+    assert torch.equal(back.centres, layer.centres) and back.variables.input_names == ("x1", "x2")
 
 
 def test_editing_a_cell_changes_that_rule(tmp_path):

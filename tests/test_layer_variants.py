@@ -172,9 +172,9 @@ def test_formats_without_slopes_or_linear_consequents_refuse_clearly(tmp_path, m
     from neurofuzzy.fuzzy.controller_file import paper_controller, save_controller
 
     layer = make_layer(membership, order, "per-rule", n_outputs=1)
+    with pytest.raises(ValueError, match=r"controller\.json with a rule table holds Gaussian, zero-order"):
+        save_controller(layer, tmp_path / "c.json", rulebase=paper_controller().rulebase)
     layer.rulebase = paper_controller().rulebase
-    with pytest.raises(ValueError, match=r"controller\.json holds Gaussian, zero-order.*to_onnx"):
-        save_controller(layer, tmp_path / "c.json")
     with pytest.raises(ValueError, match=r"\.fis/\.fll export holds Gaussian"):
-        describe(layer)
+        describe(layer)  # the Table-1 writers; neurofuzzy.export.generic_fis / generic_fll write any variant
     assert list(tmp_path.iterdir()) == []

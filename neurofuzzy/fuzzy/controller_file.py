@@ -38,8 +38,11 @@ from typing import Any
 import torch
 
 from neurofuzzy.atomic import write_text_atomic
+from neurofuzzy.fuzzy.generic_file import LAYOUT as GENERIC_LAYOUT
+from neurofuzzy.fuzzy.generic_file import generic_document, read_generic
 from neurofuzzy.fuzzy.layer import WIDTH_FLOOR, TSFuzzyLayer, require_paper_variant
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.validity import check_layer, require_valid
 from neurofuzzy.shipped import shipped_path
 
 FORMAT = "neurofuzzy.controller/1"
@@ -275,16 +278,42 @@ def _read_rules(r: _Reader, doc: dict, base: RuleBase) -> tuple[list, list, list
     return centres, widths, singletons
 
 
-def _parse(path: str | os.PathLike) -> tuple[_Reader, dict, RuleBase, float, str | None]:
+#: What a binary file given as a controller most likely is, by its first bytes.
+_BINARY_KINDS = ((b"PK\x03\x04", "a zip archive: a torch checkpoint?"), (b"\x80", "a pickle: a torch checkpoint?"))
+_NOT_CONTROLLER = "is not a controller JSON file"
+_HINT = "use the run folder's controller.json; a checkpoint.pt is read by train.py --resume"
+
+
+def read_document(path: str | os.PathLike) -> tuple[_Reader, dict]:
+    """The parsed JSON object of a controller file, or a one-line :class:`ControllerFileError` for a file that is
+    missing, unreadable, binary (e.g. a ``checkpoint.pt``), empty, not JSON or not a JSON object."""
     r = _Reader(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        data = Path(path).read_bytes()
     except OSError as exc:
         raise r.fail("(file)", f"cannot read: {exc.strerror or exc}") from exc
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        kind = next((k for magic, k in _BINARY_KINDS if data.startswith(magic)), "a binary file?")
+        raise r.fail("(file)", f"{_NOT_CONTROLLER}: byte {exc.start} is not UTF-8 text ({kind} {_HINT})") from None
+    if "\x00" in text:
+        raise r.fail("(file)", f"{_NOT_CONTROLLER}: it holds NUL bytes (a binary file? {_HINT})")
+    if not text.strip():
+        raise r.fail("(file)", f"{_NOT_CONTROLLER}: the file is empty")
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
         raise r.fail(f"line {exc.lineno} column {exc.colno}", f"not valid JSON: {exc.msg}") from exc
+    if not isinstance(doc, dict):
+        raise r.fail("(top level)", f"{_NOT_CONTROLLER}: expected a JSON object {{...}}, got {type(doc).__name__}")
+    return r, doc
+
+
+def _parse(path: str | os.PathLike) -> tuple[_Reader, dict, RuleBase, float, str | None]:
+    r, doc = read_document(path)
+    if doc.get("layout") == GENERIC_LAYOUT:
+        raise r.fail("layout", "a generic controller (no rule table); load it with load_controller")
     base = _read_rulebase(r, doc)
     floor = r.number(doc.get("width_floor", WIDTH_FLOOR), "width_floor", positive=True)
     dtype_name = doc.get("dtype")
@@ -387,8 +416,32 @@ def load_controller(
     """Build the layer of a controller file (``dtype``: the file's, else torch's default).
 
     A shared-term file gives a :class:`SharedTermLayer`; a per-rule (``"rules"``) or preset-only file, like the
-    paper's, gives a :class:`TSFuzzyLayer`.
+    paper's, gives a :class:`TSFuzzyLayer`; a generic file (:mod:`neurofuzzy.fuzzy.generic_file`) either, as saved.
+
+    Raises:
+        ControllerFileError: one line naming the file and the entry: a file that is not a controller JSON (binary,
+            empty, not an object), a missing or mistyped entry, or numbers that make a degenerate controller
+            (:func:`neurofuzzy.fuzzy.validity.check_layer`: centres far outside the universe, widths that vanish,
+            absurd slopes, consequents beyond +-1e6, an output that is not finite).
     """
+    layer = _load(path, dtype, device)
+    problems = check_layer(layer)
+    if problems:
+        raise ControllerFileError(path, "(numbers)", f"a degenerate controller: {'; '.join(problems)}")
+    return layer
+
+
+def _load(path: str | os.PathLike, dtype: torch.dtype | None, device: torch.device | str | None) -> FuzzyLayer:
+    r, doc = read_document(path)
+    if doc.get("layout") == GENERIC_LAYOUT:
+        if doc.get("format") != FORMAT:
+            raise r.fail("format", f"expected {FORMAT!r}, got {doc.get('format')!r}")
+        dtype_name = doc.get("dtype")
+        if dtype_name is not None and dtype_name not in ("float32", "float64"):
+            raise r.fail("dtype", f"expected 'float32' or 'float64', got {dtype_name!r}")
+        if dtype is None:
+            dtype = getattr(torch, dtype_name) if dtype_name else torch.get_default_dtype()
+        return read_generic(r, doc, dtype, device)
     r, doc, base, floor, dtype_name = _parse(path)
     if dtype is None:
         dtype = getattr(torch, dtype_name) if dtype_name else torch.get_default_dtype()
@@ -464,7 +517,13 @@ def layer_rulebase(layer: FuzzyLayer, rulebase: RuleBase | None = None) -> RuleB
 
 def controller_document(layer: FuzzyLayer, rulebase: RuleBase | None = None) -> dict:
     """The JSON document of a tuned layer: its rule base plus every rule's own parameters (per-rule layer), or
-    each input's tuned terms and the table's tuned singletons (shared terms)."""
+    each input's tuned terms and the table's tuned singletons (shared terms); a layer without a rule base, or
+    with gbell terms or linear consequents, gives the generic document (:mod:`neurofuzzy.fuzzy.generic_file`)."""
+    paper_variant = layer.membership == "gaussian" and layer.order == 0
+    if not paper_variant or (rulebase is None and layer.rulebase is None):
+        if rulebase is not None:
+            require_paper_variant(layer, "a controller.json with a rule table")
+        return generic_document(layer, FORMAT)
     base = layer_rulebase(layer, rulebase)
     if isinstance(layer, SharedTermLayer):
         return _shared_document(layer, base)
@@ -553,5 +612,11 @@ def format_document(doc: Any, indent: int = 0) -> str:
 
 
 def save_controller(layer: FuzzyLayer, path: str | os.PathLike, rulebase: RuleBase | None = None) -> None:
-    """Save a (tuned) layer in the controller-file format, atomically; :func:`load_controller` reads it back."""
+    """Save a (tuned) layer in the controller-file format, atomically; :func:`load_controller` reads it back.
+
+    Raises:
+        InvalidLayerError: (a ValueError) the layer's numbers are not finite or degenerate
+            (:func:`neurofuzzy.fuzzy.validity.check_layer`); nothing is written.
+    """
+    require_valid(layer, f"{path}: not written")
     write_text_atomic(path, format_document(controller_document(layer, rulebase)) + "\n")

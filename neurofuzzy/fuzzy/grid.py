@@ -16,6 +16,7 @@ import torch
 
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer, crossing_width
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.variables import LayerVariables, attach_variables
 
 #: Largest grid :func:`grid_layer` builds (the rule count grows as T^M).
 MAX_RULES = 4096
@@ -83,7 +84,9 @@ def grid_layer(
             layer.widths.copy_(widths[index].clamp_min(width_floor))
     with torch.no_grad():
         layer.singletons.zero_()
-    return layer
+    pairs = zip(lows, highs, strict=True)
+    spans = [(float(lo), float(hi)) if hi > lo else (float(lo) - 0.5, float(hi) + 0.5) for lo, hi in pairs]
+    return attach_variables(layer, universes=spans)  # the box is the inputs' universes, for saving and export
 
 
 @torch.no_grad()
@@ -118,4 +121,9 @@ def to_raw_units_(
         layer.coefficients.copy_(p * y_scale)
     layer.singletons.mul_(y_scale).add_(y_mean)
     layer.width_floor = layer.width_floor * float(x_scale.min())
+    v = getattr(layer, "variables", None)
+    if v is not None:
+        mean, scale = x_mean.tolist(), x_scale.tolist()
+        spans = tuple((m + s * lo, m + s * hi) for (lo, hi), m, s in zip(v.universes, mean, scale, strict=True))
+        layer.variables = LayerVariables(v.input_names, spans, v.output_names, v.term_names)
     return layer
