@@ -1,5 +1,6 @@
 import functools
 import os
+import re
 import shutil
 import subprocess
 
@@ -246,23 +247,24 @@ def _edit(lines, old, new):
         ("Type='sugeno'", "Type='mamdani'", "Type: expected 'sugeno'"),
         ("AndMethod='prod'", "AndMethod='min'", "AndMethod"),
         ("DefuzzMethod='wtaver'", "DefuzzMethod='wtsum'", "DefuzzMethod"),
-        ("NumOutputs=1", "NumOutputs=2", "K = 1"),
+        ("NumOutputs=1", "NumOutputs=2", r"NumOutputs=2 but there is no \[Output2\] section"),
         ("NumInputs=2", "NumInputs=two", "NumInputs: expected a number"),
         ("MF1='LL':'gaussmf',[12.74 -90.0]", "MF1='LL':'trimf',[-120 -90 -60]", "gaussmf"),
         ("MF1='LL':'gaussmf',[12.74 -90.0]", "MF1='LL':'gaussmf',[0.0 -90.0]", "sigma must be > 0"),
         ("MF1='LL':'gaussmf',[12.74 -90.0]", "MF1='LL':'gaussmf',[12.74 abc]", "expected a number"),
         ("MF1='LL':'gaussmf',[12.74 -90.0]", "MF1=LL:gaussmf,[12.74 -90.0]", "expected 'name':'type'"),
-        ("MF1='TGN':'constant',[-135.0]", "MF1='TGN':'linear',[1 2 3]", "constant"),
+        ("MF1='TGN':'constant',[-135.0]", "MF1='TGN':'linear',[1 2]", r"'linear' takes 3 values \[p_1 ... p_2 r\]"),
+        ("MF1='LL':'gaussmf',[12.74 -90.0]", "MF1='LL':'gbellmf',[12.74 2 -90.0]", "mix gaussmf and gbellmf"),
         ("Range=[-90.0 90.0]", "Range=[90.0 -90.0]", "lo <= hi"),
         ("1 1, 11 (1) : 1", "1 1 11 (1) : 1", "expected a rule"),
-        ("1 1, 11 (1) : 1", "1, 11 (1) : 1", "expected 2 antecedent"),
+        ("1 1, 11 (1) : 1", "1, 11 (1) : 1", "expected 2 input MF indices"),
         ("1 1, 11 (1) : 1", "8 1, 11 (1) : 1", "not an MF of 'theta_obs'"),
         ("1 1, 11 (1) : 1", "0 1, 11 (1) : 1", "0 = any"),
-        ("1 1, 11 (1) : 1", "1 1, 16 (1) : 1", "output MF index"),
+        ("1 1, 11 (1) : 1", "1 1, 16 (1) : 1", r"output 1 index 16 is not an MF of 'theta_rep' \(1..15\)"),
         ("1 1, 11 (1) : 1", "1 1, 11 (0.5) : 1", "weight must be 1"),
         ("1 1, 11 (1) : 1", "1 1, 11 (1) : 2", "connection must be 1"),
         ("NumMFs=7", "NumMFs=6", "unexpected MF7"),  # reported on the MF7 line, see below
-        ("AggMethod='sum'", "AggMethod='max'", "merges rules with equal output constants"),
+        ("AggMethod='sum'", "AggMethod='max'", "merges rules with equal consequents"),
         ("Name='neurofuzzy'", "Name=neurofuzzy", "quoted string"),
         ("[Output1]", "Output1", "expected 'Key=value'"),
     ],
@@ -275,8 +277,9 @@ def test_malformed_fis_names_file_and_line(tmp_path, old, new, match):
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(FisFormatError, match=match) as info:
         read_fis(path)
-    assert info.value.line == number
-    assert str(info.value).startswith(f"{path}: line {number}: ")
+    assert info.value.line == number  # the first problem listed is the edited line
+    message = str(info.value)
+    assert "\n" not in message and re.match(rf"{re.escape(str(path))}: (\d+ problems: )?line {number}: ", message)
 
 
 def test_missing_parts_are_named(tmp_path):
