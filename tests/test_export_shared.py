@@ -95,10 +95,13 @@ def test_python_dash_m_reads_its_own_fis_back(tmp_path, capsys):
     assert "Layout: **shared**" in (tmp_path / "b" / "rules.md").read_text()
 
 
-def test_python_dash_m_names_the_file_when_refusing(tmp_path, capsys):
+def test_python_dash_m_exports_a_per_rule_fis_without_the_rule_tables(tmp_path, capsys):
+    """A per-rule .fis has no preset terms to name rules by: .fis and .fll are written, the tables are not (a note
+    says why)."""
     write_fis(trained_per_rule(), tmp_path / "per_rule.fis")
-    assert export_main([str(tmp_path / "per_rule.fis"), "--to", str(tmp_path / "out")]) == 2
-    assert "per_rule.fis" in capsys.readouterr().err
+    assert export_main([str(tmp_path / "per_rule.fis"), "--to", str(tmp_path / "out")]) == 0
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["controller.fis", "controller.fll"]
+    assert "rules.md, rules.csv: not written" in capsys.readouterr().err
 
 
 def test_rules_md_and_report_of_both_layouts(tmp_path):

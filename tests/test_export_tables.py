@@ -4,7 +4,6 @@ import re
 import subprocess
 import sys
 
-import pytest
 import torch
 
 from neurofuzzy.export import export_all
@@ -71,8 +70,8 @@ def test_export_all_writes_four_files(tmp_path):
     assert {k: p.read_bytes() for k, p in written.items()} == first  # deterministic
     back = read_fis(written["controller.fis"], dtype=torch.float64)
     assert torch.equal(back.singletons, layer.singletons)
-    with pytest.raises(ValueError, match="no rulebase"):
-        export_all(TSFuzzyLayer(2, 21, 1), tmp_path / "bare")
+    bare = export_all(TSFuzzyLayer(2, 21, 1), tmp_path / "bare")  # a generic layer: no rule tables
+    assert list(bare) == ["controller.fis", "controller.fll"]
 
 
 def run_cli(*args):

@@ -10,6 +10,12 @@
 ``controller.fll`` fuzzylite Takagi–Sugeno engine (:mod:`neurofuzzy.export.fll`)
 ================== =====================================================================================
 
+A layer without a Table-1 rule base, or with gbell terms, linear consequents or several outputs (an
+``ANFISRegressor``'s ``layer_``, a generic ``controller.json`` or ``.fis``) gets ``controller.fis`` and
+``controller.fll`` from :mod:`neurofuzzy.export.generic_fis` and :mod:`neurofuzzy.export.generic_fll`; the rule
+tables, laid out like Table 1, are then not written (:data:`SKIPPED` says why). A degenerate layer
+(:func:`neurofuzzy.fuzzy.validity.check_layer`) is refused before anything is written.
+
 Command line: ``python -m neurofuzzy.export CONTROLLER --to DIR``.
 """
 
@@ -21,15 +27,22 @@ from pathlib import Path
 from neurofuzzy.atomic import write_text_atomic
 from neurofuzzy.export.fis import FisFormatError, fis_text, parse_fis, read_fis, write_fis
 from neurofuzzy.export.fll import fll_text, write_fll
+from neurofuzzy.export.generic_fis import layer_fis_text, write_layer_fis
+from neurofuzzy.export.generic_fll import layer_fll_text, write_layer_fll
 from neurofuzzy.export.system import FuzzySystem, Variant, describe, to_layer
 from neurofuzzy.export.tables import rules_csv, rules_markdown
 from neurofuzzy.fuzzy.extraction import extract_rules
 from neurofuzzy.fuzzy.interpretability import interpretability_report, report_markdown
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.validity import InvalidLayerError, require_valid
 
 __all__ = [
     "FisFormatError",
     "FuzzySystem",
+    "InvalidLayerError",
+    "is_table_controller",
+    "layer_fis_text",
+    "layer_fll_text",
     "describe",
     "export_all",
     "fis_text",
@@ -41,16 +54,28 @@ __all__ = [
     "to_layer",
     "write_fis",
     "write_fll",
+    "write_layer_fis",
+    "write_layer_fll",
 ]
+
+#: Why the rule tables are not written for a generic layer.
+SKIPPED = "rules.md, rules.csv: not written (the rule tables are laid out like Table 1: two inputs, one output, " \
+    "Gaussian terms, constant rules, and a rule table)"
+
+
+def is_table_controller(layer: FuzzyLayer) -> bool:
+    """Whether ``layer`` is one of the robot's Table-1 controllers (Gaussian, zero order, K = 1, a rule base)."""
+    return layer.membership == "gaussian" and layer.order == 0 and layer.n_outputs == 1 and layer.rulebase is not None
 
 
 def export_all(
     layer: FuzzyLayer, out_dir: str | os.PathLike, name: str = "neurofuzzy", variant: Variant = "auto"
 ) -> dict[str, Path]:
-    """Write rules.md, rules.csv, controller.fis and controller.fll of ``layer`` into ``out_dir``.
+    """Write rules.md, rules.csv, controller.fis and controller.fll of ``layer`` into ``out_dir`` (a generic layer:
+    controller.fis and controller.fll only, see the module docstring).
 
     Args:
-        layer: a controller with K = 1 and a rulebase (the preset terms the extraction names rules by).
+        layer: any layer; a Table-1 controller (:func:`is_table_controller`) gets the rule tables too.
         out_dir: created if missing.
         name: system name inside .fis / .fll.
         variant: term layout of .fis / .fll, see :func:`neurofuzzy.export.system.describe`.
@@ -59,9 +84,16 @@ def export_all(
         file name -> path written, e.g. ``{"rules.md": Path(".../rules.md"), ...}``.
 
     Raises:
-        ValueError: the layer has no rulebase, or does not fit it.
+        InvalidLayerError: (a ValueError) non-finite or degenerate numbers; nothing is written.
+        ValueError: a bad name, or ``variant`` other than "auto" for a generic layer.
     """
     out = Path(out_dir)
+    require_valid(layer, f"{out}: nothing written")
+    if not is_table_controller(layer):
+        if variant != "auto":
+            raise ValueError(f"variant {variant!r} applies to Table-1 controllers; this layer is generic")
+        texts = {"controller.fis": layer_fis_text(layer, name=name), "controller.fll": layer_fll_text(layer, name=name)}
+        return _write_all(out, texts)
     extraction = extract_rules(layer)
     system = describe(layer, name=name, variant=variant)
     texts = {
@@ -71,6 +103,10 @@ def export_all(
         "controller.fis": fis_text(system),
         "controller.fll": fll_text(system),
     }
+    return _write_all(out, texts)
+
+
+def _write_all(out: Path, texts: dict[str, str]) -> dict[str, Path]:
     written = {}
     for file_name, text in texts.items():
         write_text_atomic(out / file_name, text)

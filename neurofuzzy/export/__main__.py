@@ -3,9 +3,11 @@
 ``--onnx FILE`` (with or without ``--to``) also writes the controller as an ONNX model (float32, dynamic batch,
 :func:`neurofuzzy.export.onnx.to_onnx`), which a robot evaluates with any ONNX runtime and no Python.
 
-CONTROLLER is a controller file (JSON, as written by ``save_controller`` or ``train.py``) or a ``.fis`` file
-with shared terms laid out like Table 1 (what it writes for a shared-term controller, or for the paper's; a
-per-rule ``.fis`` has no preset terms to name rules by and is refused, naming the file).
+CONTROLLER is a controller file (JSON, as written by ``save_controller`` or ``train.py``, the robot's or a
+generic layer's) or a ``.fis`` file (ours, Octave's or MATLAB's: gaussmf or gbellmf, constant or linear, one or
+several outputs). A Table-1 controller gets all four files; any other layer controller.fis and controller.fll (the
+rule tables need Table 1's layout: a note says so). A file that cannot be read, or a degenerate controller, is
+refused in one line (exit 2) and nothing is written.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from pathlib import Path
 
 import torch
 
-from neurofuzzy.export import export_all
+from neurofuzzy.export import SKIPPED, export_all, is_table_controller
 from neurofuzzy.export.fis import FisFormatError, read_fis
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, load_controller
 from neurofuzzy.shipped import resolve_path
@@ -41,10 +43,14 @@ def main(argv: list[str] | None = None) -> int:
             layer = read_fis(args.controller, dtype=torch.float64)
         else:
             layer = load_controller(args.controller)  # the file's own dtype: shared terms are detected in it
-        written = export_all(layer, args.to, name=args.name, variant=args.variant) if args.to is not None else {}
         if args.onnx is not None:
-            from neurofuzzy.export.onnx import to_onnx  # imports the ONNX exporter only when asked
+            from neurofuzzy.export.onnx import check_exportable, to_onnx  # the ONNX exporter only when asked
 
+            check_exportable(layer, args.onnx)  # refused before --to writes anything
+        written = export_all(layer, args.to, name=args.name, variant=args.variant) if args.to is not None else {}
+        if args.to is not None and not is_table_controller(layer):
+            print(f"note: {SKIPPED}", file=sys.stderr)
+        if args.onnx is not None:
             written["onnx"] = to_onnx(layer, args.onnx)
     except (ControllerFileError, FisFormatError) as exc:
         print(f"error: {exc}", file=sys.stderr)  # these name the file and the entry already

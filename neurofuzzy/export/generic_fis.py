@@ -7,9 +7,12 @@ a per-rule :class:`~neurofuzzy.fuzzy.layer.TSFuzzyLayer` one term per rule and i
 one MF per rule, ``'constant',[r]`` or ``'linear',[p_1 ... p_M r]`` (MATLAB's order: coefficients, then the
 constant), and rule n names its terms and its output MF n. ``gaussmf`` is ``[sigma centre]``, ``gbellmf``
 ``[a b c]``. The system is Sugeno with product AND and weighted-average defuzzification, as the layer computes.
-Ranges are the given universes (Octave's evalfis refuses inputs outside them), else each input's centres +- 2
-widths, and each output's consequent range. Numbers carry 17 significant digits. (Octave's fuzzy-logic-toolkit
-0.4.6 reads only integer gbell slopes b; MATLAB takes any.)
+Names, term names and ranges are the given ones, else the layer's own
+(:func:`neurofuzzy.fuzzy.variables.variables_of`: its universes, else each input's centres +- 2 widths; Octave's
+evalfis refuses inputs outside a Range), and each output's range is its consequents' range.
+:func:`neurofuzzy.export.fis.read_fis` reads the file back into the same layer (same outputs to rounding, names and
+universes kept). Numbers carry 17 significant digits. (Octave's fuzzy-logic-toolkit 0.4.6 reads only integer gbell
+slopes b; MATLAB takes any.)
 """
 
 from __future__ import annotations
@@ -23,6 +26,8 @@ import torch
 from neurofuzzy.atomic import write_text_atomic
 from neurofuzzy.export.system import check_name
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.validity import require_valid
+from neurofuzzy.fuzzy.variables import term_name, variables_of
 
 
 def _num(x: float) -> str:
@@ -48,11 +53,13 @@ def layer_fis_text(
         ValueError: a name with spaces, quotes or brackets, or a count of names / universes that does not fit.
     """
     m_in, k_out, n_rules = layer.n_inputs, layer.n_outputs, layer.n_rules
-    input_names = list(input_names) if input_names is not None else [f"x{m + 1}" for m in range(m_in)]
-    output_names = list(output_names) if output_names is not None else [f"y{k + 1}" for k in range(k_out)]
+    v = variables_of(layer)
+    input_names = list(input_names) if input_names is not None else list(v.input_names)
+    output_names = list(output_names) if output_names is not None else list(v.output_names)
+    universes = list(universes) if universes is not None else list(v.universes)
     if len(input_names) != m_in or len(output_names) != k_out:
         raise ValueError(f"expected {m_in} input and {k_out} output names, got {input_names} and {output_names}")
-    if universes is not None and len(universes) != m_in:
+    if len(universes) != m_in:
         raise ValueError(f"expected {m_in} universes (lo, hi), got {len(universes)}")
     for n in [name, *input_names, *output_names]:
         check_name(n, "system and variable names")
@@ -76,20 +83,16 @@ def layer_fis_text(
         f"NumRules={n_rules}", "AndMethod='prod'", "OrMethod='probor'", "ImpMethod='prod'", "AggMethod='sum'",
         "DefuzzMethod='wtaver'",
     ]  # fmt: skip
-    prefix = "mf" if shared else "r"
     for m in range(m_in):
         idx = terms[m]
-        if universes is not None:
-            lo, hi = universes[m]
-        else:
-            lo = min(float(centres[i] - 2 * widths[i]) for i in idx)
-            hi = max(float(centres[i] + 2 * widths[i]) for i in idx)
+        lo, hi = universes[m]
         lines += ["", f"[Input{m + 1}]", f"Name='{input_names[m]}'", f"Range=[{_num(lo)} {_num(hi)}]"]
         lines.append(f"NumMFs={len(idx)}")
         for j, i in enumerate(idx):
             slope = float(slopes[i]) if slopes is not None else None
             mf = _mf(layer.membership, float(centres[i]), float(widths[i]), slope)
-            lines.append(f"MF{j + 1}='{prefix}{j + 1}':{mf}")
+            term = check_name(term_name(layer, m, j), "term names") if shared else f"r{j + 1}"
+            lines.append(f"MF{j + 1}='{term}':{mf}")
     for k in range(k_out):
         lo, hi = float(r[:, k].min()), float(r[:, k].max())
         lines += ["", f"[Output{k + 1}]", f"Name='{output_names[k]}'", f"Range=[{_num(lo)} {_num(max(hi, lo + 1e-9))}]"]
@@ -109,6 +112,8 @@ def layer_fis_text(
 
 
 def write_layer_fis(layer: FuzzyLayer, path: str | os.PathLike, **names) -> Path:
-    """Write :func:`layer_fis_text` to ``path`` atomically; keyword arguments as for it."""
+    """Write :func:`layer_fis_text` to ``path`` atomically; keyword arguments as for it. A degenerate layer
+    (:func:`neurofuzzy.fuzzy.validity.check_layer`) is refused and nothing is written."""
+    require_valid(layer, f"{path}: not written")
     write_text_atomic(path, layer_fis_text(layer, **names))
     return Path(path)

@@ -17,9 +17,20 @@ import torch
 from torch import nn
 
 from neurofuzzy.atomic import atomic_path
+from neurofuzzy.fuzzy.validity import require_valid
 
 #: Opset of the graph; 17 is read by every onnxruntime since 1.12.
 OPSET = 17
+
+
+def check_exportable(layer: nn.Module, path: str | os.PathLike) -> None:
+    """Raise a ValueError (one line naming ``path``) for non-finite parameters, or for a fuzzy layer's degenerate
+    numbers (:func:`neurofuzzy.fuzzy.validity.check_layer`)."""
+    bad = [name for name, p in layer.named_parameters() if not torch.isfinite(p).all()]
+    if bad:
+        raise ValueError(f"{path}: not exported, parameters {', '.join(bad)} hold non-finite values")
+    if hasattr(layer, "singletons") and hasattr(layer, "n_rules"):
+        require_valid(layer, f"{path}: not exported")
 
 
 def to_onnx(
@@ -33,14 +44,13 @@ def to_onnx(
         dtype: of the graph's input, parameters and output.
 
     Raises:
-        ValueError: when the layer's parameters are not all finite (such a controller is not exported).
+        ValueError: when the layer's parameters are not all finite, or (a fuzzy layer) degenerate
+            (:func:`check_exportable`); nothing is written.
     """
     m = n_inputs if n_inputs is not None else getattr(layer, "n_inputs", None)
     if m is None:
         raise ValueError("to_onnx: pass n_inputs for a layer without an n_inputs attribute")
-    bad = [name for name, p in layer.named_parameters() if not torch.isfinite(p).all()]
-    if bad:
-        raise ValueError(f"{path}: not exported, parameters {', '.join(bad)} hold non-finite values")
+    check_exportable(layer, path)
     model = copy.deepcopy(layer).to(device="cpu", dtype=dtype).eval()
     example = torch.zeros(2, m, dtype=dtype)
     path = Path(path)
