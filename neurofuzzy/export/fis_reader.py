@@ -254,9 +254,10 @@ def _rule(p: _Parser, line: int, raw: str, inputs: list, outputs: list, complete
             ok = False
             continue
         for m, (i, v) in enumerate(zip(got, variables, strict=True)):
-            if v is not None and not 1 <= i <= len(v.mfs):
+            if i < 1 or (v is not None and i > len(v.mfs)):
                 extra = " (0 = any and negative = NOT are not supported)" if side == "input" else ""
-                p.add(line, f"rule: {side} {m + 1} index {i} is not an MF of {v.name!r} (1..{len(v.mfs)}){extra}")
+                mfs = f"an MF of {v.name!r} (1..{len(v.mfs)})" if v is not None else f"an MF of {side} {m + 1}"
+                p.add(line, f"rule: {side} {m + 1} index {i} is not {mfs}{extra}")
                 ok = False
         indices.append(tuple(i - 1 for i in got))
     weight = p.number(weight_text.strip(), line, "rule weight")
@@ -420,10 +421,12 @@ def read_fis(
         raise FisFormatError(path, None, f"cannot read: {exc.strerror or exc}") from exc
     except UnicodeDecodeError as exc:
         raise FisFormatError(path, None, f"not a .fis text file: byte {exc.start} is not UTF-8 text") from exc
-    layer = layer_of(parse_fis_file(text, path), dtype=dtype, device=device)
-    problems = check_layer(layer)
-    if problems:
-        raise FisFormatError(path, None, f"a degenerate controller: {'; '.join(problems)}")
+    fis = parse_fis_file(text, path)
+    layer = layer_of(fis, dtype=torch.float64, device=device)  # checked as written, then in the dtype asked for
+    for check_dtype in (torch.float64, dtype or torch.get_default_dtype()):
+        problems = check_layer(layer.to(check_dtype))  # Module.to casts in place
+        if problems:
+            raise FisFormatError(path, None, f"a degenerate controller: {'; '.join(problems)}")
     return layer
 
 

@@ -425,10 +425,16 @@ def load_controller(
             absurd slopes, consequents beyond +-1e6, an output that is not finite).
     """
     layer = _load(path, dtype, device)
+    if layer.singletons.dtype != torch.float64:  # the numbers as written, then as the dtype holds them
+        _refuse_degenerate(path, _load(path, torch.float64, device))
+    _refuse_degenerate(path, layer)
+    return layer
+
+
+def _refuse_degenerate(path: str | os.PathLike, layer: FuzzyLayer) -> None:
     problems = check_layer(layer)
     if problems:
         raise ControllerFileError(path, "(numbers)", f"a degenerate controller: {'; '.join(problems)}")
-    return layer
 
 
 def _load(path: str | os.PathLike, dtype: torch.dtype | None, device: torch.device | str | None) -> FuzzyLayer:
