@@ -38,6 +38,7 @@ from pathlib import Path
 from neurofuzzy.atomic import write_text_atomic
 from neurofuzzy.export.system import FuzzySystem, Variant, describe
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
+from neurofuzzy.fuzzy.validity import require_valid
 
 
 def _num(x: float) -> str:
@@ -84,6 +85,8 @@ def fll_text(system: FuzzySystem) -> str:
 def write_fll(
     layer: FuzzyLayer, path: str | os.PathLike, name: str = "neurofuzzy", variant: Variant = "auto"
 ) -> Path:
-    """Write ``layer`` as a fuzzylite ``.fll`` file, atomically."""
+    """Write ``layer`` as a fuzzylite ``.fll`` file, atomically; a degenerate layer
+    (:func:`neurofuzzy.fuzzy.validity.check_layer`) is refused and nothing is written."""
+    require_valid(layer, f"{path}: not written")
     write_text_atomic(path, fll_text(describe(layer, name=name, variant=variant)))
     return Path(path)
