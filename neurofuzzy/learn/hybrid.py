@@ -164,6 +164,7 @@ def fit_layer(
     y_val: torch.Tensor | None = None,
     ridge: float = 1e-10,
     target_scale: torch.Tensor | None = None,
+    callback: Callable[[int, FuzzyLayer], None] | None = None,
 ) -> FitResult:
     """Fit ``layer`` in place on the full batch ``x`` ``(B, M)``, ``y`` ``(B, K)``.
 
@@ -171,7 +172,8 @@ def fit_layer(
     least-squares solve after the final step. ``manual`` / ``autograd``: one optimiser step of every parameter per
     epoch, gradients by eq. 17 / autograd. With validation rows the layer keeps the parameters of the epoch with the
     lowest validation RMSE (MATLAB's checking data), otherwise those of the last epoch. ``target_scale`` ``(K,)``
-    multiplies the errors in the reported RMSEs (to report them in the raw target's unit).
+    multiplies the errors in the reported RMSEs (to report them in the raw target's unit). ``callback(epoch,
+    layer)`` is called after every epoch's least squares (epoch 0: before any premise step).
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -189,6 +191,8 @@ def fit_layer(
         if x_val is not None and len(x_val):
             record["val_rmse"] = rmse(layer, x_val, y_val, target_scale)
         result.history.append(record)
+        if callback is not None:
+            callback(epoch, layer)
         if "val_rmse" in record and record["val_rmse"] < best[0]:
             best = (record["val_rmse"], copy.deepcopy(layer.state_dict()))
             result.best_epoch = epoch
