@@ -43,9 +43,7 @@ def median_rate(make, steps: int, repeats: int, policy=None) -> float:
 
 
 def vector_rate(num_envs: int, steps: int, repeats: int) -> float:
-    env = gym.make_vec(
-        "neurofuzzy/ObstacleAvoidance-v0", num_envs=num_envs, vectorization_mode="vector_entry_point"
-    )
+    env = gym.make_vec("neurofuzzy/ObstacleAvoidance-v0", num_envs=num_envs, vectorization_mode="vector_entry_point")
     env.reset(seed=0)
     env.action_space.seed(0)
     rates = []

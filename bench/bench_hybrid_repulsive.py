@@ -29,8 +29,8 @@ the estimator's :func:`neurofuzzy.learn.hybrid.fit_layer`:
 - ``autograd Adam``: ``--method autograd``, Adam on every parameter, lr 0.1 (train.py's default) and tuned.
 
 ``--tune`` chooses each learning rate (today's hybrid, the proposal, autograd) on the training rows only: fits on
-rows 0-12,799 and scores on rows 12,800-15,999 (never on the test rows) at the first reporting epoch, and prints
-that table first.
+rows 0-12,799 and scores on rows 12,800-15,999 (never on the test rows), the score being the mean validation RMSE
+over the reporting epochs, and prints that table first.
 """
 
 from __future__ import annotations
@@ -177,13 +177,13 @@ def methods(hybrid_lr: float, proposal_lr: float, autograd_lr: float) -> list[Me
     return listed
 
 
-def tune(task: Task, epochs: int, lrs: list[float]) -> tuple[dict[str, float], list[str]]:
-    """The lr of each method (today's hybrid, the proposal, autograd) with the lowest validation RMSE after
-    ``epochs``."""
+def tune(task: Task, epochs: list[int], lrs: list[float]) -> tuple[dict[str, float], list[str]]:
+    """The lr of each method (today's hybrid, the proposal, autograd) with the lowest mean validation RMSE over
+    the checkpoints ``epochs``."""
     fit_x, fit_y = task.x_train[:-VAL_ROWS], task.y_train[:-VAL_ROWS]
     val_x, val_y = task.x_train[-VAL_ROWS:], task.y_train[-VAL_ROWS:]
     lines = [
-        f"validation RMSE (deg) after {epochs} epochs, fit on rows 0-{TRAIN_ROWS - VAL_ROWS - 1}, "
+        f"mean validation RMSE (deg) at epochs {epochs}, fit on rows 0-{TRAIN_ROWS - VAL_ROWS - 1}, "
         f"scored on rows {TRAIN_ROWS - VAL_ROWS}-{TRAIN_ROWS - 1}",
         "| lr | hybrid (train.py) | hybrid + LS after the step | autograd |",
         "|---|---|---|---|",
@@ -196,7 +196,8 @@ def tune(task: Task, epochs: int, lrs: list[float]) -> tuple[dict[str, float], l
     scores: dict[str, dict[float, float]] = {k: {} for k in candidates}
     for lr in lrs:
         for name, make in candidates.items():
-            scores[name][lr] = run(make(lr), fit_x, fit_y, val_x, val_y, [epochs])["rmse"][epochs]
+            at = run(make(lr), fit_x, fit_y, val_x, val_y, epochs)["rmse"]
+            scores[name][lr] = sum(at.values()) / len(at)
         lines.append(f"| {lr:g} | " + " | ".join(f"{scores[k][lr]:.3f}" for k in candidates) + " |")
     return {k: min(v, key=v.get) for k, v in scores.items()}, lines
 
@@ -218,7 +219,7 @@ def main(argv: list[str] | None = None) -> None:
     checkpoints = sorted(args.epochs)
     lrs = {"hybrid": args.hybrid_lr, "proposal": args.proposal_lr, "autograd": args.autograd_lr}
     if args.tune:
-        lrs, lines = tune(task, checkpoints[0], args.lrs)
+        lrs, lines = tune(task, checkpoints, args.lrs)
         print("\n".join(lines) + f"\nchosen: {lrs}\n")
     results["lrs"] = lrs
     print(f"rows: {TRAIN_ROWS:,} train / {ROWS - TRAIN_ROWS:,} test, full batch, float64, "

@@ -48,8 +48,12 @@ def sweep(controller, n: int, chunk: int, base_seed: int, config: RobotConfig) -
         for name, outcome in (("goal", Outcome.GOAL), ("collision", Outcome.COLLISION), ("timeout", Outcome.TIMEOUT)):
             counts[name] += int((result.outcome == outcome).sum())
         worst = min(worst, float(result.min_clearance.min()))
-        print(f"  {start + len(scenarios)} scenarios: {counts['collision']} collisions, {counts['timeout']} timeouts, "
-              f"{wall:.0f} s", file=sys.stderr, flush=True)
+        print(
+            f"  {start + len(scenarios)} scenarios: {counts['collision']} collisions, {counts['timeout']} timeouts, "
+            f"{wall:.0f} s",
+            file=sys.stderr,
+            flush=True,
+        )
     return {
         "n": n,
         **counts,

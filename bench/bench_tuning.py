@@ -82,5 +82,6 @@ def main() -> None:
                 print(f"{name:8} {p:>3} {s:>4} {p * s:>6}  {p / wb:>14.2f} {p / cb:>9.2f}  {p / ws:>17.2f} "
                       f"{p / cs:>9.2f}  {ws / wb:>5.1f}", flush=True)  # fmt: skip
 
+
 if __name__ == "__main__":
     main()

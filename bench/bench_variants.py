@@ -71,5 +71,6 @@ def main() -> None:
                 cells = [membership, order, f"{batch:,}", f"{rate['eq17']:,.0f}", f"{rate['autograd']:,.0f}", fast]
                 print("| " + " | ".join(map(str, cells)) + f" | {rate['eq17'] / rate['autograd']:.2f} |")
 
+
 if __name__ == "__main__":
     main()

@@ -121,3 +121,24 @@ def test_raw_units_give_the_same_output(membership, layout):
     expected = layer((raw_x - x_mean) / x_scale).detach() * y_scale + y_mean
     to_raw_units_(layer, x_mean, x_scale, y_mean, y_scale)
     torch.testing.assert_close(layer(raw_x).detach(), expected, rtol=1e-10, atol=1e-10)
+
+
+def test_hybrid_callback_sees_least_squares_consequents_for_the_stepped_premise():
+    """Every epoch's callback gets a layer whose consequents are numpy's least squares for its current premise
+    (the premise has moved since the last solve, so stale consequents would differ)."""
+    g = torch.Generator().manual_seed(1)
+    x = torch.rand(300, 2, generator=g, dtype=torch.float64) * 4 - 2
+    y = torch.sin(2 * x[:, :1]) * torch.cos(x[:, 1:])
+    layer = grid_layer([-2, -2], [2, 2], 3, membership="gaussian", order=1, dtype=torch.float64)
+    seen: list[int] = []
+
+    def check(epoch, model):
+        seen.append(epoch)
+        w = model.firing_strengths(x).detach().numpy()
+        theta = np.linalg.lstsq(numpy_regressors(w, x.numpy(), 1), y.numpy(), rcond=None)[0]
+        np.testing.assert_allclose(model.singletons.detach().numpy(), theta[: model.n_rules], rtol=1e-6, atol=1e-8)
+
+    start = layer.term_centres.detach().clone()
+    fit_layer(layer, x, y, method="hybrid", optimizer="Adam", lr=0.1, epochs=5, ridge=0.0, callback=check)
+    assert seen == [0, 1, 2, 3, 4, 5]
+    assert (layer.term_centres.detach() - start).abs().max() > 0.05  # the premise did move between solves
