@@ -1,11 +1,14 @@
 """Samples per second of forward + gradient for zero- and first-order layers, Gaussian and gbell, beside
 bench_gradients.py (which times the paper's layer only).
 
-    python bench/bench_variants.py [--threads 2] [--repeats 7] [--dtype float32] [--sizes 1000 100000]
+    python bench/bench_variants.py [--threads 1] [--repeats 7] [--dtype float32] [--sizes 1000 100000]
 
-Layer: the robot's grid (7 x 3 shared terms, 21 rules, 2 inputs, 1 output). Gradient sources: eq. 17 for every
-variant (``neurofuzzy.fuzzy.gradients.eq17``), autograd, and for the paper's layer the fast
-``manual_gradients``. Median over ``--repeats`` after one warm-up, the sources alternating.
+Layer: the robot's grid (7 x 3 terms, 21 rules, 2 inputs, 1 output), in both layouts (``shared``: 10 terms shared
+by the rules; ``per-rule``: every rule its own copies, the paper's), Gaussian or gbell, order 0 or 1. Gradient
+sources: eq. 17 for every variant (``neurofuzzy.fuzzy.gradients.eq17``), autograd (forward + ``backward()``), and
+for the paper's per-rule Gaussian zero-order layer the fast ``manual_gradients``. Each figure is samples/s from
+the median of ``--repeats`` timed runs after one warm-up, the sources alternating, with ``torch.set_num_threads``
+pinned to ``--threads``. A second table gives the ratios first order / zero order and gbell / Gaussian.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ def rates(layer, batch: int, repeats: int) -> dict[str, float]:
     y = torch.rand(batch, 1, generator=g) * 270 - 135
     x, y = x.to(layer.singletons), y.to(layer.singletons)
     sources = {"eq17": eq17, "autograd": autograd_step}
-    if layer.membership == "gaussian" and layer.order == 0:
+    if layer.membership == "gaussian" and layer.order == 0 and not hasattr(layer, "term_centres"):
         sources["fast"] = manual_gradients
     times = {k: [] for k in sources}
     for fn in sources.values():  # warm-up
@@ -52,24 +55,44 @@ def rates(layer, batch: int, repeats: int) -> dict[str, float]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--dtype", choices=["float32", "float64"], default="float32")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1_000, 100_000])
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     dtype = getattr(torch, args.dtype)
-    print(f"threads={torch.get_num_threads()} dtype={args.dtype} repeats={args.repeats} (median samples/s)")
-    print("| membership | order | batch | eq. 17 (generic) | autograd | paper fast path | eq. 17 / autograd |")
-    print("|---|---|---|---|---|---|---|")
-    for membership in ("gaussian", "gbell"):
-        for order in (0, 1):
-            layer = grid_layer([-90, 0], [90, 30], [7, 3], membership=membership, order=order, dtype=dtype)
-            for batch in args.sizes:
-                rate = rates(layer, batch, args.repeats)
-                fast = f"{rate['fast']:,.0f}" if "fast" in rate else ""
-                cells = [membership, order, f"{batch:,}", f"{rate['eq17']:,.0f}", f"{rate['autograd']:,.0f}", fast]
-                print("| " + " | ".join(map(str, cells)) + f" | {rate['eq17'] / rate['autograd']:.2f} |")
+    print(
+        f"threads={torch.get_num_threads()} dtype={args.dtype}: samples/s of forward + gradient, median of "
+        f"{args.repeats} repeats"
+    )
+    print("| layout | membership | order | batch | eq. 17 (generic) | autograd | paper fast path | eq. 17 / autograd |")
+    print("|---|---|---|---|---|---|---|---|")
+    table = {}
+    for layout in ("shared", "per-rule"):
+        for membership in ("gaussian", "gbell"):
+            for order in (0, 1):
+                layer = grid_layer([-90, 0], [90, 30], [7, 3], membership=membership, order=order, dtype=dtype,
+                                   shared_terms=layout == "shared")  # fmt: skip
+                for batch in args.sizes:
+                    rate = table[(layout, membership, order, batch)] = rates(layer, batch, args.repeats)
+                    fast = f"{rate['fast']:,.0f}" if "fast" in rate else ""
+                    cells = [layout, membership, order, f"{batch:,}", f"{rate['eq17']:,.0f}",
+                             f"{rate['autograd']:,.0f}", fast]  # fmt: skip
+                    print("| " + " | ".join(map(str, cells)) + f" | {rate['eq17'] / rate['autograd']:.2f} |",
+                          flush=True)  # fmt: skip
+    print("\nratios of samples/s (below 1: slower)")
+    print("| layout | batch | order 1 / 0, eq. 17 | order 1 / 0, autograd | gbell / Gaussian, eq. 17 "
+          "| gbell / Gaussian, autograd |")  # fmt: skip
+    print("|---|---|---|---|---|---|")
+    for layout in ("shared", "per-rule"):
+        for batch in args.sizes:
+            cells = []
+            for a, b in ((("gaussian", 1), ("gaussian", 0)), (("gbell", 0), ("gaussian", 0))):
+                for src in ("eq17", "autograd"):
+                    cells.append(table[(layout, *a, batch)][src] / table[(layout, *b, batch)][src])
+            order_cells, shape_cells = cells[:2], cells[2:]
+            print(f"| {layout} | {batch:,} | " + " | ".join(f"{c:.2f}" for c in order_cells + shape_cells) + " |")
 
 
 if __name__ == "__main__":

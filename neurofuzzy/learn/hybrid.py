@@ -185,9 +185,11 @@ def fit_layer(
     for epoch in range(epochs + 1):
         if method == "hybrid":
             set_consequents_(layer, *least_squares_consequents(layer, x, y, weights, ridge))
-        with torch.no_grad():
-            loss = float(weighted_loss(layer(x), y, weights))
-        record = {"epoch": epoch, "loss": loss, "rmse": rmse(layer, x, y, target_scale)}
+        with torch.no_grad():  # one forward for the loss and the RMSE
+            pred = layer(x)
+            loss = float(weighted_loss(pred, y, weights))
+            err = pred - y if target_scale is None else (pred - y) * target_scale
+        record = {"epoch": epoch, "loss": loss, "rmse": float(err.square().mean().sqrt())}
         if x_val is not None and len(x_val):
             record["val_rmse"] = rmse(layer, x_val, y_val, target_scale)
         result.history.append(record)
