@@ -7,7 +7,8 @@ Layer: the robot's grid (7 x 3 terms, 21 rules, 2 inputs, 1 output), in both lay
 by the rules; ``per-rule``: every rule its own copies, the paper's), Gaussian or gbell, order 0 or 1. Gradient
 sources: eq. 17 for every variant (``neurofuzzy.fuzzy.gradients.eq17``), autograd (forward + ``backward()``), and
 for the paper's per-rule Gaussian zero-order layer the fast ``manual_gradients``. Each figure is samples/s from
-the median of ``--repeats`` timed runs after one warm-up, the sources alternating, with ``torch.set_num_threads``
+the median of ``--repeats`` timed runs after one warm-up, every variant and source of one layout and batch
+timed in turn within each repeat, with ``torch.set_num_threads``
 pinned to ``--threads``. A second table gives the ratios first order / zero order and gbell / Gaussian.
 """
 
@@ -22,6 +23,7 @@ import torch
 from neurofuzzy.fuzzy.equations import manual_gradients, weighted_loss
 from neurofuzzy.fuzzy.gradients import eq17
 from neurofuzzy.fuzzy.grid import grid_layer
+from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 
 
 def autograd_step(layer, x, y):
@@ -35,22 +37,32 @@ def timed(fn, layer, x, y) -> float:
     return time.perf_counter() - start
 
 
-def rates(layer, batch: int, repeats: int) -> dict[str, float]:
-    """Median samples/s of each gradient source on ``batch`` inputs uniform over the robot's universes."""
+VARIANTS = [(m, o) for m in ("gaussian", "gbell") for o in (0, 1)]
+
+
+def rates(layers: dict, batch: int, repeats: int) -> dict[tuple, dict[str, float]]:
+    """Median samples/s of each gradient source of each layer on ``batch`` inputs uniform over the robot's
+    universes. Every repeat times every (layer, source) once, in turn, so a change of load hits all alike."""
     g = torch.Generator().manual_seed(batch)
     x = torch.rand(batch, 2, generator=g) * torch.tensor([180.0, 30.0]) - torch.tensor([90.0, 0.0])
     y = torch.rand(batch, 1, generator=g) * 270 - 135
-    x, y = x.to(layer.singletons), y.to(layer.singletons)
-    sources = {"eq17": eq17, "autograd": autograd_step}
-    if layer.membership == "gaussian" and layer.order == 0 and not hasattr(layer, "term_centres"):
-        sources["fast"] = manual_gradients
-    times = {k: [] for k in sources}
-    for fn in sources.values():  # warm-up
-        fn(layer, x, y)
+    jobs = {}
+    for key, layer in layers.items():
+        xl, yl = x.to(layer.singletons), y.to(layer.singletons)
+        jobs[(key, "eq17")] = (eq17, layer, xl, yl)
+        jobs[(key, "autograd")] = (autograd_step, layer, xl, yl)
+        if layer.membership == "gaussian" and layer.order == 0 and isinstance(layer, TSFuzzyLayer):
+            jobs[(key, "fast")] = (manual_gradients, layer, xl, yl)
+    for fn, *args in jobs.values():  # warm-up
+        fn(*args)
+    times = {k: [] for k in jobs}
     for _ in range(repeats):
-        for k, fn in sources.items():
-            times[k].append(timed(fn, layer, x, y))
-    return {k: batch / statistics.median(v) for k, v in times.items()}
+        for k, (fn, *args) in jobs.items():
+            times[k].append(timed(fn, *args))
+    out: dict[tuple, dict[str, float]] = {key: {} for key in layers}
+    for (key, source), ts in times.items():
+        out[key][source] = batch / statistics.median(ts)
+    return out
 
 
 def main() -> None:
@@ -70,17 +82,25 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|")
     table = {}
     for layout in ("shared", "per-rule"):
-        for membership in ("gaussian", "gbell"):
-            for order in (0, 1):
-                layer = grid_layer([-90, 0], [90, 30], [7, 3], membership=membership, order=order, dtype=dtype,
-                                   shared_terms=layout == "shared")  # fmt: skip
-                for batch in args.sizes:
-                    rate = table[(layout, membership, order, batch)] = rates(layer, batch, args.repeats)
-                    fast = f"{rate['fast']:,.0f}" if "fast" in rate else ""
-                    cells = [layout, membership, order, f"{batch:,}", f"{rate['eq17']:,.0f}",
-                             f"{rate['autograd']:,.0f}", fast]  # fmt: skip
-                    print("| " + " | ".join(map(str, cells)) + f" | {rate['eq17'] / rate['autograd']:.2f} |",
-                          flush=True)  # fmt: skip
+        layers = {
+            (membership, order): grid_layer(
+                [-90, 0],
+                [90, 30],
+                [7, 3],
+                membership=membership,
+                order=order,
+                dtype=dtype,
+                shared_terms=layout == "shared",
+            )  # fmt: skip
+            for membership, order in VARIANTS
+        }
+        for batch in args.sizes:
+            for (membership, order), rate in rates(layers, batch, args.repeats).items():
+                table[(layout, membership, order, batch)] = rate
+                fast = f"{rate['fast']:,.0f}" if "fast" in rate else ""
+                cells = [layout, membership, order, f"{batch:,}", f"{rate['eq17']:,.0f}", f"{rate['autograd']:,.0f}",
+                         fast]  # fmt: skip
+                print("| " + " | ".join(map(str, cells)) + f" | {rate['eq17'] / rate['autograd']:.2f} |", flush=True)
     print("\nratios of samples/s (below 1: slower)")
     print("| layout | batch | order 1 / 0, eq. 17 | order 1 / 0, autograd | gbell / Gaussian, eq. 17 "
           "| gbell / Gaussian, autograd |")  # fmt: skip
