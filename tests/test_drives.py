@@ -253,6 +253,7 @@ def test_writer_refuses_a_bad_drive_and_leaves_nothing(tmp_path):
 def test_written_drive_reads_back_bit_for_bit(tmp_path):
     gen = torch.Generator().manual_seed(3)
     cols = {c: torch.randn(50, generator=gen, dtype=DT) for c in ("x", "y", "theta", "phi")}
+    cols["phi"] = cols["phi"].clamp(-1.5, 1.5)  # a steering angle, within +-pi/2
     t = torch.cumsum(torch.rand(50, generator=gen, dtype=DT) + 0.01, 0)
     write_drive(
         tmp_path / "d.csv",

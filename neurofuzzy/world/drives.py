@@ -59,6 +59,7 @@ from neurofuzzy.world.navigation import (
     theta_rep_for_heading,
 )
 from neurofuzzy.world.scene import Scene
+from neurofuzzy.world.table_files import MAGNITUDE_LIMIT, MAGNITUDE_TEXT, delimiter_problem, not_a_regular_file, plain
 
 #: The columns every drive file has, in the order they are written.
 DRIVE_COLUMNS: tuple[str, ...] = (
@@ -82,6 +83,15 @@ INTENT_COLUMN = "theta_des"
 SATURATION_ATOL = 1e-6
 #: Where ``theta_des`` is given, it must reproduce ``phi`` through the steering law to this many radians.
 INTENT_TOLERANCE = 1e-3
+#: Columns whose magnitude is bounded by :data:`MAGNITUDE_LIMIT` (positions, radius, speed).
+MAGNITUDE_COLUMNS: tuple[str, ...] = ("x", "y", "v", "goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")
+#: A heading in radians lies within +-2 pi (the simulator and the expert wrap it into [-pi, pi); a little slack
+#: for unwrapped files); a heading in degrees is beyond it in all but a few degrees around 0.
+HEADING_LIMIT = 2 * math.pi + 1e-6
+#: No car steers beyond +-90 degrees; a steering angle written in degrees is beyond pi / 2 as soon as it turns.
+STEERING_LIMIT = math.pi / 2 + 1e-6
+#: ``(column, limit, the limit as the message writes it)`` of the unit check.
+ANGLE_LIMITS = (("theta", HEADING_LIMIT, "2 pi"), ("theta_des", HEADING_LIMIT, "2 pi"), ("phi", STEERING_LIMIT, "pi/2"))
 
 SaturatedPolicy = Literal["intent", "drop"]
 
@@ -140,6 +150,8 @@ def _where(path: Path, row: int, column: str) -> str:
 def _validate(frame: pd.DataFrame, path: Path) -> dict[str, np.ndarray]:
     """Check a drive's frame; return its numeric columns as float64 arrays. Raises :class:`DriveFileError`."""
     missing = [c for c in DRIVE_COLUMNS if c not in frame.columns]
+    if missing and (problem := delimiter_problem(list(frame.columns))):
+        raise DriveFileError(f"{path}: {problem}")
     if missing:
         raise DriveFileError(
             f"{path}: missing column(s) {', '.join(map(repr, missing))}; a drive file needs {', '.join(DRIVE_COLUMNS)}"
@@ -156,7 +168,7 @@ def _validate(frame: pd.DataFrame, path: Path) -> dict[str, np.ndarray]:
             row = int(np.flatnonzero(bad)[0])
             text = raw.iloc[row]
             if not isinstance(text, str) and not pd.isna(text):
-                what = f"{float(text)!r}, which is not finite"
+                what = f"{plain(text)}, which is not finite"
             elif pd.isna(text) or text.strip() == "":
                 what = "an empty cell (NaN)"
             elif np.isnan(numeric[row]) and not _is_nan_text(text):
@@ -169,24 +181,47 @@ def _validate(frame: pd.DataFrame, path: Path) -> dict[str, np.ndarray]:
     steps = np.flatnonzero(np.diff(t) <= 0)
     if steps.size:
         row = int(steps[0]) + 1
-        raise DriveFileError(f"{_where(path, row, 't')}: time must increase, got {t[row]!r} after {t[row - 1]!r}")
-    radius = values["obstacle_r"]
-    bad = np.flatnonzero(radius <= 0)
-    if bad.size:
-        row = int(bad[0])
-        where = _where(path, row, "obstacle_r")
-        raise DriveFileError(f"{where}: the radius must be positive, got {radius[row]!r}")
+        raise DriveFileError(
+            f"{_where(path, row, 't')}: time must increase, got {plain(t[row])} after {plain(t[row - 1])}"
+        )
+    _check_plausible(values, path)
     for column in CONSTANT_COLUMNS:
         col = values[column]
         changed = np.flatnonzero(col != col[0])
         if changed.size:
             row = int(changed[0])
             raise DriveFileError(
-                f"{_where(path, row, column)}: {column} must be constant within a drive, got {col[row]!r} "
-                f"after {col[0]!r} in row 1"
+                f"{_where(path, row, column)}: {column} must be constant within a drive, got {plain(col[row])} "
+                f"after {plain(col[0])} in row 1"
             )
     values["_groups"] = _extra_groups(frame, path)  # type: ignore[assignment]
     return values
+
+
+def _first(bad: np.ndarray) -> int | None:
+    rows = np.flatnonzero(bad)
+    return int(rows[0]) if rows.size else None
+
+
+def _check_plausible(values: Mapping[str, np.ndarray], path: Path) -> None:
+    """Refuse values no drive can have: a radius or speed <= 0, magnitudes beyond :data:`MAGNITUDE_LIMIT`,
+    and angles that cannot be radians (degrees written by mistake; see :data:`HEADING_LIMIT`)."""
+    for column, what in (("obstacle_r", "the radius must be positive"), ("v", "the forward speed must be > 0")):
+        if (row := _first(values[column] <= 0)) is not None:
+            raise DriveFileError(f"{_where(path, row, column)}: {what}, got {plain(values[column][row])}")
+    for column in MAGNITUDE_COLUMNS:
+        if (row := _first(np.abs(values[column]) > MAGNITUDE_LIMIT)) is not None:
+            raise DriveFileError(
+                f"{_where(path, row, column)}: {plain(values[column][row])} is beyond any workspace "
+                f"(|{column}| <= {MAGNITUDE_TEXT} expected)"
+            )
+    for column, limit, bound in ANGLE_LIMITS:
+        if column in values and (row := _first(np.abs(values[column]) > limit)) is not None:
+            raise DriveFileError(
+                f"{_where(path, row, column)}: {plain(values[column][row])} is not an angle in radians "
+                f"(|{column}| <= {bound} expected); drive files hold radians (design.md §4): was it written in "
+                f"degrees?"
+            )
 
 
 def _extra_groups(frame: pd.DataFrame, path: Path) -> list[tuple[float, float, float]]:
@@ -218,9 +253,14 @@ def _extra_groups(frame: pd.DataFrame, path: Path) -> list[tuple[float, float, f
             if changed.size:
                 row = int(changed[0])
                 raise DriveFileError(f"{_where(path, row, c)}: {c} must be constant within a drive")
+            if abs(num[0]) > MAGNITUDE_LIMIT:
+                raise DriveFileError(
+                    f"{_where(path, 0, c)}: {plain(num[0])} is beyond any workspace (|{c}| <= {MAGNITUDE_TEXT} "
+                    f"expected)"
+                )
             vals.append(float(num[0]))
         if vals[2] <= 0:
-            raise DriveFileError(f"{_where(path, 0, cols[2])}: the radius must be positive, got {vals[2]!r}")
+            raise DriveFileError(f"{_where(path, 0, cols[2])}: the radius must be positive, got {plain(vals[2])}")
         out.append((vals[0], vals[1], vals[2]))
     return out
 
@@ -232,6 +272,8 @@ def _is_nan_text(text: object) -> bool:
 def read_drive(path: str | os.PathLike) -> Drive:
     """Read and validate one drive file. Raises :class:`DriveFileError` naming the file, row and column."""
     path = Path(path)
+    if (why := not_a_regular_file(path)) is not None:  # stat before open: a FIFO would block the reader forever
+        raise DriveFileError(f"{path}: {why}; a drive file is a regular CSV file")
     try:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""])
     except pd.errors.EmptyDataError:
@@ -247,12 +289,19 @@ def read_drive(path: str | os.PathLike) -> Drive:
 
 
 def drive_paths(path: str | os.PathLike) -> list[Path]:
-    """The drive files at ``path``: the file itself, or the ``*.csv`` files of a folder in name order."""
+    """The drive files at ``path``: the file itself, or the ``*.csv`` files of a folder in name order.
+
+    Every ``*.csv`` entry of a folder must be a regular file: a FIFO, socket or sub-folder so named is refused
+    (checked with ``os.stat``, before anything is opened), never waited on or skipped silently.
+    """
     path = Path(path)
     if path.is_dir():
         files = sorted(p for p in path.iterdir() if p.suffix.lower() == ".csv" and not p.name.startswith("."))
         if not files:
             raise DriveFileError(f"{path}: the folder holds no drive files (*.csv)")
+        for file in files:
+            if (why := not_a_regular_file(file)) is not None:
+                raise DriveFileError(f"{file}: {why}; a data folder's *.csv entries must be drive files")
         return files
     if not path.exists():
         raise DriveFileError(f"{path}: no such drive file or folder")
