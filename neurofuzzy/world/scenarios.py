@@ -48,6 +48,7 @@ import torch
 from neurofuzzy.atomic import atomic_path
 from neurofuzzy.shipped import shipped_path
 from neurofuzzy.world.navigation import wrap_angle
+from neurofuzzy.world.table_files import MAGNITUDE_LIMIT, MAGNITUDE_TEXT, delimiter_problem, not_a_regular_file
 
 #: The numeric columns of a scenario file, in order.
 COLUMNS = ("start_x", "start_y", "start_theta", "goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")
@@ -63,6 +64,8 @@ CLUTTERED_TEST_PATH = SCENARIO_DIR / "cluttered-test.csv"
 
 #: ``obstacle<k>_x`` etc. for k >= 2.
 _GROUP = re.compile(r"^obstacle(\d+)_(x|y|r)$")
+#: A start heading in radians lies within +-2 pi (a little slack); one in degrees is beyond it but near 0.
+HEADING_LIMIT = 2 * math.pi + 1e-6
 
 
 def obstacle_columns(k: int) -> tuple[str, str, str]:
@@ -220,13 +223,42 @@ def _check_geometry(s: Scenarios, path: str | os.PathLike) -> None:
 
 
 def _number(path: Path, row_no: int, column: str, raw: str) -> float:
+    """The cell as a float: finite, a heading within +-2 pi (radians), any other value within +-1e6 units."""
     try:
         v = float(raw)
     except ValueError:
         raise ScenarioFileError(path, row_no, column, f"expected a number, got {raw!r}") from None
     if not math.isfinite(v):
         raise ScenarioFileError(path, row_no, column, f"expected a finite number, got {raw!r}")
+    if column == "start_theta" and abs(v) > HEADING_LIMIT:
+        raise ScenarioFileError(
+            path, row_no, column, f"{raw} is not a heading in radians (|start_theta| <= 2 pi expected); scenario "
+            f"files hold radians (design.md §5): was it written in degrees?"
+        )  # fmt: skip
+    if abs(v) > MAGNITUDE_LIMIT:
+        raise ScenarioFileError(path, row_no, column, f"{raw} is beyond any workspace (|value| <= {MAGNITUDE_TEXT})")
     return v
+
+
+def _check_start_goal_apart(s: Scenarios, path: str | os.PathLike) -> None:
+    """Refuse a scenario whose start is its goal: nothing to navigate, and SPL's L_opt / max(L_opt, L) is 0/0."""
+    same = torch.nonzero((s.start_x == s.goal_x) & (s.start_y == s.goal_y)).flatten().tolist()
+    for i in same[:1]:
+        raise ScenarioFileError(
+            path, i + 1, "goal_x", f"the goal is the start ({s.goal_x[i].item():g}, {s.goal_y[i].item():g}): "
+            "a scenario needs a goal away from its start"
+        )  # fmt: skip
+
+
+def _unique_id(path: Path, row_no: int, ident: str, seen: dict[str, int]) -> str:
+    """``ident``, refused when an earlier row has it: ids name the drive files and figures made of a suite."""
+    if ident in seen:
+        raise ScenarioFileError(
+            path, row_no, "id", f"the id {ident!r} is already the id of row {seen[ident]}: each scenario needs "
+            "its own (rows without an id are named row<N>)"
+        )  # fmt: skip
+    seen[ident] = row_no
+    return ident
 
 
 def _groups(path: Path, header: list[str]) -> list[tuple[str, str, str]]:
@@ -249,18 +281,23 @@ def load_scenarios(path: str | os.PathLike) -> Scenarios:
     three cells are all filled or all empty.
     """
     path = Path(path)
+    if (why := not_a_regular_file(path)) is not None:  # stat before open: a FIFO would block forever
+        raise ScenarioFileError(path, None, None, f"{why}; a scenario file is a regular CSV file")
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: tolerate a spreadsheet's BOM
             reader = csv.DictReader(f)
             header = [h.strip() for h in (reader.fieldnames or [])]
             reader.fieldnames = header
             missing = [c for c in COLUMNS if c not in header]
+            if missing and (problem := delimiter_problem(header)):
+                raise ScenarioFileError(path, None, None, problem)
             if missing:
                 raise ScenarioFileError(path, None, missing[0], f"missing column (the header has {header})")
             groups = _groups(path, header)
             values: dict[str, list[float]] = {c: [] for c in COLUMNS}
             extra: list[list[list[float]]] = []
             ids: list[str] = []
+            seen: dict[str, int] = {}
             for row_no, row in enumerate(reader, start=1):
                 for c in COLUMNS:
                     values[c].append(_number(path, row_no, c, (row.get(c) or "").strip()))
@@ -278,9 +315,13 @@ def load_scenarios(path: str | os.PathLike) -> Scenarios:
                     cells.append([_number(path, row_no, c, raw) for c, raw in zip(cols, raws, strict=True)])
                 extra.append(cells)
                 ident = (row.get("id") or "").strip() if "id" in header else ""
-                ids.append(ident or f"row{row_no}")
+                ids.append(_unique_id(path, row_no, ident or f"row{row_no}", seen))
     except OSError as e:
         raise ScenarioFileError(path, None, None, f"cannot read: {e}") from e
+    except UnicodeDecodeError as e:
+        raise ScenarioFileError(path, None, None, f"not a UTF-8 text file (byte {e.start}): is it binary?") from e
+    except csv.Error as e:
+        raise ScenarioFileError(path, None, None, f"not a CSV file: {e}") from e
     if not ids:
         raise ScenarioFileError(path, None, None, "no scenarios (only a header)")
     more = {}
@@ -289,6 +330,7 @@ def load_scenarios(path: str | os.PathLike) -> Scenarios:
         if trimmed is not None:
             more = {"extra_obstacles": trimmed}
     s = Scenarios(**{c: torch.tensor(values[c], dtype=torch.float64) for c in COLUMNS}, ids=ids, **more)
+    _check_start_goal_apart(s, path)
     _check_geometry(s, path)
     return s
 
