@@ -273,7 +273,7 @@ def read_drive(path: str | os.PathLike) -> Drive:
     """Read and validate one drive file. Raises :class:`DriveFileError` naming the file, row and column."""
     path = Path(path)
     if (why := not_a_regular_file(path)) is not None:  # stat before open: a FIFO would block the reader forever
-        raise DriveFileError(f"{path}: {why}; a drive file is a regular CSV file")
+        raise DriveFileError(f"{path}: {why}")
     try:
         frame = pd.read_csv(path, dtype=str, keep_default_na=False, na_values=[""])
     except pd.errors.EmptyDataError:
@@ -301,7 +301,7 @@ def drive_paths(path: str | os.PathLike) -> list[Path]:
             raise DriveFileError(f"{path}: the folder holds no drive files (*.csv)")
         for file in files:
             if (why := not_a_regular_file(file)) is not None:
-                raise DriveFileError(f"{file}: {why}; a data folder's *.csv entries must be drive files")
+                raise DriveFileError(f"{file}: {why} (every *.csv of a data folder must be a drive file)")
         return files
     if not path.exists():
         raise DriveFileError(f"{path}: no such drive file or folder")

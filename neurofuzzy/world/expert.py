@@ -45,11 +45,12 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, NoReturn
 
 import torch
 
-from neurofuzzy.world.drives import write_drive
+from neurofuzzy.safe_paths import confined_path, output_folder_problem, unique_file_names
+from neurofuzzy.world.drives import DriveFileError, write_drive
 from neurofuzzy.world.geometry import tangent_arc_tangent
 from neurofuzzy.world.navigation import (
     DEFAULT_CONFIG,
@@ -59,7 +60,7 @@ from neurofuzzy.world.navigation import (
     theta_rep_for_heading,
     wrap_angle,
 )
-from neurofuzzy.world.scenarios import Scenarios, load_scenarios, obstacle_columns
+from neurofuzzy.world.scenarios import ScenarioFileError, Scenarios, load_scenarios, obstacle_columns
 from neurofuzzy.world.scene import Scene
 from neurofuzzy.world.simulator import Outcome, RobotState, SimulationResult, Trajectory, simulate
 from neurofuzzy.world.tangent_graph import TangentGraph
@@ -316,18 +317,26 @@ def write_drives(
     """Drive ``scenarios`` with the expert and write one drive file per scenario, ``<out_dir>/<id>.csv``.
 
     Each file is written atomically, with a ``theta_des`` column (the expert's intent, rad). Runs that did not
-    reach the goal are skipped unless ``keep_failures``. Returns the simulation result and the paths written.
+    reach the goal are skipped unless ``keep_failures``, and so are runs that took no step (a start within the
+    goal tolerance: a drive file needs a row). Returns the simulation result and the paths written.
+
+    The file name is made from the id by :func:`neurofuzzy.safe_paths.unique_file_names` and confined to
+    ``out_dir``: an id such as ``../../x`` is written as ``x.csv`` inside it, and two ids that make the same
+    name (``a/b``, ``a_b``) get ``a_b.csv`` and ``a_b-2.csv``, never one over the other.
     """
     config = expert.config
     result = drive(expert, scenarios, config)
     traj = result.trajectory
     assert traj is not None
     out_dir = Path(out_dir)
+    names = unique_file_names(scenarios.ids)
     paths = []
-    for r, ident in enumerate(scenarios.ids):
+    for r, name in enumerate(names):
         if not keep_failures and int(result.outcome[r]) != Outcome.GOAL:
             continue
         rows = traj.active[:, r]  # (T+1,) the steps actually taken
+        if not bool(rows.any()):
+            continue
         x, y, theta, phi = traj.x[rows, r], traj.y[rows, r], traj.theta[rows, r], traj.phi[rows, r]
         s = scenarios.select(r)
         fixed = ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")
@@ -342,7 +351,7 @@ def write_drives(
             theta_des = expert.scene_heading(scene)
         paths.append(
             write_drive(
-                out_dir / f"{ident}.csv",
+                confined_path(out_dir, name, ".csv"),
                 t=traj.t[rows],
                 x=x,
                 y=y,
@@ -372,7 +381,11 @@ def seeded_subset(n_total: int, count: int | None, seed: int) -> list[int]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m neurofuzzy.world.expert --scenarios FILE --out DIR``: record the expert's drives."""
+    """``python -m neurofuzzy.world.expert --scenarios FILE --out DIR``: record the expert's drives.
+
+    Exit code 0 when every chosen scenario was recorded, 1 when some were not (listed), 2 and one line on bad
+    input (a scenario file that cannot be used, an --out that cannot be written), before anything is driven.
+    """
     ap = argparse.ArgumentParser(prog="python -m neurofuzzy.world.expert", description=main.__doc__)
     ap.add_argument("--scenarios", required=True, help="scenario CSV (design.md §5)")
     ap.add_argument("--out", required=True, help="folder for the drive files (one <id>.csv per scenario)")
@@ -387,23 +400,42 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     ap.add_argument("--keep-failures", action="store_true", help="also write drives that did not arrive")
     a = ap.parse_args(argv)
-    scenarios = load_scenarios(a.scenarios)
+
+    def fail(message: str) -> NoReturn:
+        ap.exit(2, f"{ap.prog}: error: {message}\n")
+
+    if a.count is not None and a.count < 1:
+        fail(f"--count: expected a number of scenarios >= 1, got {a.count}")
+    if not (math.isfinite(a.margin) and a.margin >= 0):
+        fail(f"--margin: expected a clearance >= 0 units, got {a.margin}")
+    if (problem := output_folder_problem(a.out)) is not None:
+        fail(f"--out: {problem}")
+    try:
+        scenarios = load_scenarios(a.scenarios)
+    except ScenarioFileError as e:
+        fail(f"--scenarios: {e}")
     picked = seeded_subset(len(scenarios), a.count, a.seed)
     scenarios = scenarios.select(picked)
     expert = ScriptedExpert(DEFAULT_CONFIG, margin=a.margin)
-    result, paths = write_drives(
-        expert,
-        scenarios,
-        a.out,
-        decimals=DRIVE_DECIMALS if a.decimals is None else (None if a.decimals < 0 else a.decimals),
-        keep_failures=a.keep_failures,
-    )
+    try:
+        result, paths = write_drives(
+            expert,
+            scenarios,
+            a.out,
+            decimals=DRIVE_DECIMALS if a.decimals is None else (None if a.decimals < 0 else a.decimals),
+            keep_failures=a.keep_failures,
+        )
+    except (OSError, DriveFileError) as e:
+        fail(str(e))
     outcomes = {o.name.lower(): int((result.outcome == o).sum()) for o in Outcome if o != Outcome.RUNNING}
     print(f"drove {len(scenarios)} scenario(s): {outcomes}; wrote {len(paths)} drive file(s) to {a.out}")
-    skipped = [scenarios.ids[r] for r in range(len(scenarios)) if int(result.outcome[r]) != Outcome.GOAL]
-    if skipped and not a.keep_failures:
-        print(f"not written (did not reach the goal): {', '.join(skipped)}")
-    return 0 if not skipped else 1
+    failed = [scenarios.ids[r] for r in range(len(scenarios)) if int(result.outcome[r]) != Outcome.GOAL]
+    no_step = [scenarios.ids[r] for r in range(len(scenarios)) if int(result.steps[r]) == 0]
+    if failed and not a.keep_failures:
+        print(f"not written (did not reach the goal): {', '.join(failed)}")
+    if no_step:
+        print(f"not written (no step taken: the start is within the goal tolerance): {', '.join(no_step)}")
+    return 0 if not failed and not no_step else 1
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@ key                  unit   meaning
 ``mean_path_ratio``  1      path length / L_opt, mean over successes (None when there is none); L_opt is the
                             shortest collision-free path to the goal point (tangent–arc–tangent), so a run that
                             stops within the goal tolerance can score slightly below 1
-``spl``              1      mean over all scenarios of success * L_opt / max(L_opt, L)
+``spl``              1      mean over all scenarios of success * L_opt / max(L_opt, L) (0 / 0 = 1: a start at
+                            the goal, which the scenario loader refuses, scores 1 when reached, not NaN)
 ``min_clearance``    units  smallest clearance to the obstacle surface over the whole suite
 ``mean_clearance``   units  mean over scenarios of each run's smallest clearance
 ``steering_effort``  deg    mean over scenarios of each run's mean abs(phi)
@@ -86,8 +87,11 @@ def suite_metrics(
     success = out == Outcome.GOAL
     length = result.path_length.to("cpu", torch.float64)
     l_opt = optimal_lengths(scenarios.to("cpu", torch.float64), config)
-    ratio = length / l_opt
-    spl = torch.where(success, l_opt / torch.maximum(l_opt, length), 0.0).mean()
+    # A start at the goal (L_opt = 0; the scenario loader refuses it, a suite made in code may hold it) ends
+    # at once with L = 0: 0 / 0 is taken as 1, the limit of a path no longer than the shortest one.
+    at_goal = (l_opt == 0) & (length == 0)
+    ratio = torch.where(at_goal, 1.0, length / l_opt)
+    spl = torch.where(success, torch.where(at_goal, 1.0, l_opt / torch.maximum(l_opt, length)), 0.0).mean()
     clearance = result.min_clearance.to("cpu", torch.float64)
     return {
         "n": n,

@@ -282,7 +282,7 @@ def load_scenarios(path: str | os.PathLike) -> Scenarios:
     """
     path = Path(path)
     if (why := not_a_regular_file(path)) is not None:  # stat before open: a FIFO would block forever
-        raise ScenarioFileError(path, None, None, f"{why}; a scenario file is a regular CSV file")
+        raise ScenarioFileError(path, None, None, why)
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:  # -sig: tolerate a spreadsheet's BOM
             reader = csv.DictReader(f)

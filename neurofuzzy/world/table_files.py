@@ -20,7 +20,6 @@ MAGNITUDE_LIMIT = 1.0e6
 MAGNITUDE_TEXT = "1e6"
 
 _KINDS = (
-    (stat.S_ISDIR, "a folder"),
     (stat.S_ISFIFO, "a FIFO (named pipe)"),
     (stat.S_ISSOCK, "a socket"),
     (stat.S_ISCHR, "a character device"),
@@ -29,16 +28,20 @@ _KINDS = (
 
 
 def not_a_regular_file(path: str | os.PathLike) -> str | None:
-    """``None`` for a regular file (or a link to one); else why not ("no such file", "a FIFO (named pipe)", ...)."""
+    """``None`` for a regular file (or a link to one); else why not, as a predicate: "does not exist",
+    "is a folder, not a file", "is a FIFO (named pipe), not a regular file", ..."""
     try:
         mode = os.stat(path).st_mode
     except FileNotFoundError:
-        return "no such file"
+        return "does not exist"
     except OSError as error:
         return f"cannot be read ({error.strerror or error})"
     if stat.S_ISREG(mode):
         return None
-    return next((kind for test, kind in _KINDS if test(mode)), "not a regular file")
+    if stat.S_ISDIR(mode):
+        return "is a folder, not a file"
+    kind = next((kind for test, kind in _KINDS if test(mode)), "something else")
+    return f"is {kind}, not a regular file"
 
 
 def delimiter_problem(header: Sequence[str]) -> str | None:
