@@ -25,13 +25,16 @@ import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NoReturn
 
 import torch
 
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, load_controller, paper_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report, report_markdown
+from neurofuzzy.safe_paths import confined_path, output_file_problem, output_folder_problem, unique_file_names
 from neurofuzzy.settings import ConfigError, add_arguments, find_setting, given_settings, replace_settings, section
 from neurofuzzy.shipped import SHIPPED, resolve_path
+from neurofuzzy.world.drives import DriveFileError
 from neurofuzzy.world.evaluation import (
     evaluate_controller,
     format_table,
@@ -77,12 +80,56 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: What a bad input raises while it is read: each is reported in one line with exit code 2.
+INPUT_ERRORS = (ScenarioFileError, ControllerFileError, DriveFileError, OSError, UnicodeDecodeError)
+
+
+def _input_error(error: Exception) -> str:
+    """One line for an input that could not be read (a binary file given as a controller reads as bad UTF-8)."""
+    if isinstance(error, UnicodeDecodeError):
+        return f"not a text file (byte {error.start} is not UTF-8): a controller file is JSON, not a checkpoint"
+    return str(error)
+
+
+def output_problems(a: argparse.Namespace) -> list[str]:
+    """Every output the command line names that cannot be written, checked before any work (empty: all fine).
+
+    Files (--json, --per-scenario) must not be folders and their folder must be writable; folders (--plots, and
+    --out with --paper) must be folders or creatable; no output may be one of the inputs."""
+    if a.paper:
+        outputs = [("--out", a.out, output_folder_problem)]
+    else:
+        outputs = [("--json", a.json, output_file_problem), ("--per-scenario", a.per_scenario, output_file_problem),
+                   ("--plots", a.plots, output_folder_problem)]  # fmt: skip
+    problems = [f"{flag}: {why}" for flag, value, check in outputs if value and (why := check(value)) is not None]
+    inputs = [a.scenarios, *(c for c in a.controller if c != "expert")]
+    for flag, value, _ in outputs:
+        for given in inputs:
+            if value and _same_file(value, given):
+                problems.append(f"{flag}: {value} is also an input ({given}); it would be overwritten")
+    return problems
+
+
+def _same_file(output: str, given: str) -> bool:
+    try:
+        return Path(output).exists() and Path(output).samefile(resolve_path(given))
+    except (OSError, FileNotFoundError):
+        return False
+
+
 def evaluate(argv: Sequence[str] | None = None) -> list[dict]:
     """Run the command line; returns one metrics row per controller (none for ``--paper``).
 
-    Exits with code 2 and one line on bad input (argparse's convention)."""
+    Exits with code 2 and one line on bad input (argparse's convention): an unreadable scenario or controller
+    file, or an output that cannot be written, the latter found before the evaluation runs."""
     ap = build_parser()
     a = ap.parse_args(argv)
+
+    def fail(message: str) -> NoReturn:
+        ap.exit(2, f"{ap.prog}: error: {message}\n")
+
+    if problems := output_problems(a):
+        fail(problems[0])
     if a.paper:
         from neurofuzzy.views.paper_figures import make_paper_figures
 
@@ -91,8 +138,8 @@ def evaluate(argv: Sequence[str] | None = None) -> list[dict]:
         try:
             tuned = resolve_path(a.controller[0]) if a.controller else None
             paths = make_paper_figures(a.out, tuned)
-        except (FileNotFoundError, ControllerFileError) as e:
-            ap.exit(2, f"{ap.prog}: error: {e}\n")
+        except INPUT_ERRORS as e:
+            fail(_input_error(e))
         print("\n".join(str(p) for p in paths.values()))
         return []
 
@@ -100,21 +147,34 @@ def evaluate(argv: Sequence[str] | None = None) -> list[dict]:
         config = replace_settings(EvaluateConfig(), given_settings(a, a.robot_settings)).robot
     except ConfigError as e:
         flag = find_setting(EvaluateConfig, owner=e.owner, name=e.name).flag
-        ap.exit(2, f"{ap.prog}: error: {flag}: {e.problem}\n")
+        fail(f"{flag}: {e.problem}")
     try:
         scenarios = load_scenarios(resolve_path(a.scenarios))
-        if a.controller:
-            controllers = {
-                str(p): ScriptedExpert(config) if p == "expert" else load_controller(resolve_path(p), dtype=DTYPE)
-                for p in a.controller
-            }
-        else:
+        controllers = {}
+        for p in a.controller:
+            try:
+                controllers[str(p)] = (
+                    ScriptedExpert(config) if p == "expert" else load_controller(resolve_path(p), dtype=DTYPE)
+                )
+            except UnicodeDecodeError as e:
+                fail(f"{p}: {_input_error(e)}")
+        if not a.controller:
             controllers = {"paper (untrained)": paper_controller(dtype=DTYPE)}
-    except (ScenarioFileError, ControllerFileError, FileNotFoundError) as e:
-        ap.exit(2, f"{ap.prog}: error: {e}\n")
+    except INPUT_ERRORS as e:
+        fail(_input_error(e))
 
+    rows: list[dict] = []
+    try:
+        _evaluate(a, scenarios, controllers, config, rows)
+    except OSError as e:  # a disk that filled up or a folder removed meanwhile: the table is printed already
+        fail(f"cannot write the results: {e}")
+    return rows
+
+
+def _evaluate(a: argparse.Namespace, scenarios, controllers: dict, config: RobotConfig, rows: list) -> None:
+    """The evaluation and its outputs; appends one metrics row per controller to ``rows``."""
     if a.per_scenario:
-        rows, per = [], []
+        per = []
         for name, ctrl in controllers.items():
             result = run_controller(ctrl, scenarios, config)
             rows.append({"controller": name, **suite_metrics(result, scenarios, config)})
@@ -122,7 +182,7 @@ def evaluate(argv: Sequence[str] | None = None) -> list[dict]:
             per += [{"controller": name, **r} for r in rows_of] if len(controllers) > 1 else rows_of
         write_per_scenario_csv(per, a.per_scenario)
     else:
-        rows = [{"controller": n, **evaluate_controller(c, scenarios, config)} for n, c in controllers.items()]
+        rows += [{"controller": n, **evaluate_controller(c, scenarios, config)} for n, c in controllers.items()]
     print(f"scenarios: {a.scenarios} ({len(scenarios)})")
     print(format_table(rows))
 
@@ -135,19 +195,28 @@ def evaluate(argv: Sequence[str] | None = None) -> list[dict]:
     if a.json:
         write_metrics_json(rows, a.json)
     if a.plots:
-        from neurofuzzy.views.workspace_plots import plot_workspace, save_figure
+        write_workspace_plots(a.plots, scenarios, controllers, config, a.n_plots)
+        print(f"figures written to {a.plots}/")
 
-        out = Path(a.plots)
-        suites = [canonical_scenario(), scenarios.select(slice(0, max(a.n_plots, 0)))]
-        for suite in suites:
-            if len(suite) == 0:
-                continue
-            paths = {name: run_controller(c, suite, config, record=True).trajectory for name, c in controllers.items()}
-            for i, ident in enumerate(suite.ids):
-                fig = plot_workspace(suite, paths, index=i)
-                save_figure(fig, out / f"workspace_{ident}.png")
-        print(f"figures written to {out}/")
-    return rows
+
+def write_workspace_plots(
+    out: str | Path, scenarios, controllers: dict, config: RobotConfig, n_plots: int = N_PLOTS
+) -> list[Path]:
+    """``workspace_<id>.png`` in ``out`` for the canonical scenario and the first ``n_plots`` of the suite, every
+    controller's path in each. File names come from the ids through :func:`unique_file_names`, confined to
+    ``out``: an id never chooses where a figure goes, and two ids never share a file."""
+    from neurofuzzy.views.workspace_plots import plot_workspace, save_figure
+
+    suites = [s for s in (canonical_scenario(), scenarios.select(slice(0, max(n_plots, 0)))) if len(s)]
+    names = iter(unique_file_names(f"workspace_{i}" for s in suites for i in s.ids))
+    written = []
+    for suite in suites:
+        paths = {name: run_controller(c, suite, config, record=True).trajectory for name, c in controllers.items()}
+        for i in range(len(suite)):
+            path = confined_path(out, next(names), ".png")
+            save_figure(plot_workspace(suite, paths, index=i), path)
+            written.append(path)
+    return written
 
 
 def main(argv: Sequence[str] | None = None) -> int:
