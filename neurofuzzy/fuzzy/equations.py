@@ -66,14 +66,15 @@ def manual_gradients(
         ``(d_centres, d_widths, d_singletons)`` of shapes ``(N, M), (N, M), (N, K)``, on the layer's device and
         in its dtype.
     """
-    b, c = layer.widths, layer.singletons
-    x = layer.prepare_input(x)
+    x = layer.prepare_input(x)  # the compute dtype: float32 for float16 / bfloat16 parameters
+    b, c = layer.widths.to(x.dtype), layer.singletons.to(x.dtype)
     n_samples, m = x.shape
     y_target = y_target.to(c).reshape(n_samples, layer.n_outputs)
     if weights is not None:
         weights = weights.to(c).reshape(n_samples, 1)
-    shift = layer.centres.mean(dim=0)  # (M,)
-    a = layer.centres - shift  # (N, M)
+    centres = layer.centres.to(x.dtype)
+    shift = centres.mean(dim=0)  # (M,)
+    a = centres - shift  # (N, M)
     inv_b2 = b.reciprocal().square()  # (N, M)
     # log u = q @ W with q = [x^2, x, 1]: (B, 2M+1) @ (2M+1, N)
     W = torch.cat([(-0.5 * inv_b2).T, (a * inv_b2).T, (-0.5 * (a.square() * inv_b2).sum(dim=1)).unsqueeze(0)])
@@ -94,7 +95,8 @@ def manual_gradients(
     S_xx, S_x, S_1 = S[:, :m], S[:, m : 2 * m], S[:, 2 * m :]
     d_centres = (S_x - a * S_1) * inv_b2
     d_widths = (S_xx - 2 * a * S_x + a.square() * S_1) * inv_b2 / b
-    return d_centres, d_widths, d_singletons / n_samples
+    dtype = layer.singletons.dtype
+    return d_centres.to(dtype), d_widths.to(dtype), (d_singletons / n_samples).to(dtype)
 
 
 @torch.no_grad()

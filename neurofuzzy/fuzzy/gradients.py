@@ -63,8 +63,11 @@ def eq17(
     n_samples = x.shape[0]
     y_target = y_target.to(x).reshape(n_samples, layer.n_outputs)
     s = None if weights is None else weights.to(x).reshape(n_samples, 1)
-    centres, widths, slopes = layer.centres, layer.widths, layer.slopes  # (N, M) per-rule views
-    singletons, coefficients = layer.singletons, layer.coefficients
+    def work(t: torch.Tensor | None) -> torch.Tensor | None:  # the compute dtype (float32 for 16-bit layers)
+        return None if t is None else t.to(x.dtype)
+
+    centres, widths, slopes = work(layer.centres), work(layer.widths), work(layer.slopes)  # (N, M) per-rule
+    singletons, coefficients = work(layer.singletons), work(layer.coefficients)
     premise = [torch.zeros_like(centres) for _ in range(2 if slopes is None else 3)]
     d_r = torch.zeros_like(singletons)
     d_p = None if coefficients is None else torch.zeros_like(coefficients)
@@ -83,11 +86,12 @@ def eq17(
         d_r += w.T @ err
         if d_p is not None:
             d_p += torch.einsum("cn,cm,ck->nmk", w, xs, err)
-    grads = [g / n_samples for g in premise]
+    dtype = layer.singletons.dtype  # gradients come back in the parameters' dtype
+    grads = [(g / n_samples).to(dtype) for g in premise]
     if isinstance(layer, SharedTermLayer):
         grads = [layer.sum_over_terms(g) for g in grads]
     out = dict(zip(premise_parameters(layer), grads, strict=True))
-    out["singletons"] = d_r / n_samples
+    out["singletons"] = (d_r / n_samples).to(dtype)
     if d_p is not None:
-        out["coefficients"] = d_p / n_samples
+        out["coefficients"] = (d_p / n_samples).to(dtype)
     return out

@@ -19,6 +19,18 @@ WIDTH_FLOOR = 0.1
 #: float32 (1e6 is far beyond any universe; the layer's output there has long reached its limiting value).
 INPUT_LIMIT = 1.0e6
 
+#: Floating dtypes a layer may store its parameters in but does not compute in: float16 ends at 65504, so a
+#: squared distance over a 0.1 width overflows 25 units from a centre (and the +-1e6 clip is not even
+#: representable); bfloat16 keeps 8 bits, too few for a softmax over 21 rules. Such a layer computes in float32
+#: (as torch.autocast does for softmax) and returns its output in its own dtype.
+LOW_PRECISION = (torch.float16, torch.bfloat16)
+
+
+def compute_dtype(dtype: torch.dtype) -> torch.dtype:
+    """The dtype a layer with parameters in ``dtype`` computes in: float32 for :data:`LOW_PRECISION`, else
+    ``dtype``."""
+    return torch.float32 if dtype in LOW_PRECISION else dtype
+
 #: Smallest slope b of a generalised bell: below 1/2 its log-membership has an infinite slope at the centre.
 SLOPE_FLOOR = 0.5
 
@@ -40,7 +52,8 @@ class TSFuzzyLayer(nn.Module):
         membership: ``"gaussian"`` (the paper's) or ``"gbell"`` (MATLAB's ``gbellmf``, adds ``slopes``).
         order: 0 (singleton consequents, the paper's) or 1 (linear consequents y_n = p_n . x + r_n, adds
             ``coefficients``).
-        device, dtype: of the parameters; inputs are moved to them and outputs come back in them.
+        device, dtype: of the parameters; inputs are moved to them and outputs come back in them. float16 and
+            bfloat16 parameters are computed with in float32 (see :data:`LOW_PRECISION`).
 
     Shape:
         - Input: ``(B, M)``
@@ -132,10 +145,11 @@ class TSFuzzyLayer(nn.Module):
         return torch.softmax(self.log_firing(x), dim=-1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self.order == 0:
-            return self.firing_strengths(x) @ self.singletons  # (B, N) @ (N, K) -> (B, K)
-        x = self.prepare_input(x)
-        return combine(self.firing_strengths(x), x, self.singletons, self.coefficients)
+        x = self.prepare_input(x)  # (B, M) in the compute dtype
+        w = self.firing_strengths(x)  # (B, N)
+        c = self.singletons.to(w.dtype)  # a no-op unless the parameters are float16 / bfloat16
+        p = None if self.order == 0 else self.coefficients.to(w.dtype)
+        return combine(w, x, c, p).to(self.singletons.dtype)  # order 0: (B, N) @ (N, K) -> (B, K)
 
     @torch.no_grad()
     def infer(self, x: torch.Tensor) -> torch.Tensor:
@@ -148,20 +162,22 @@ class TSFuzzyLayer(nn.Module):
         """
         if self.membership != "gaussian" or self.order != 0:
             return self.forward(x)
-        x = self.prepare_input(x)  # (B, M)
-        a = self.centres.unsqueeze(-1)  # (N, M, 1)
-        k = (-0.5 / self.widths.square()).unsqueeze(-1)  # (N, M, 1)
+        x = self.prepare_input(x)  # (B, M) in the compute dtype
+        a = self.centres.to(x.dtype).unsqueeze(-1)  # (N, M, 1)
+        k = (-0.5 / self.widths.to(x.dtype).square()).unsqueeze(-1)  # (N, M, 1)
         log_u = (x[:, 0] - a[:, 0]).square_().mul_(k[:, 0])  # (N, B)
         for m in range(1, x.shape[1]):
             log_u.addcmul_((x[:, m] - a[:, m]).square_(), k[:, m])
         w = log_u.sub_(log_u.amax(dim=0)).exp_()  # (N, B), unnormalised, max 1 per sample
-        return (self.singletons.T @ w).div_(w.sum(dim=0)).T  # (K, N) @ (N, B) -> (K, B) -> (B, K)
+        y = (self.singletons.T.to(w.dtype) @ w).div_(w.sum(dim=0)).T  # (K, N) @ (N, B) -> (K, B) -> (B, K)
+        return y.to(self.singletons.dtype)
 
     def prepare_input(self, x: torch.Tensor) -> torch.Tensor:
-        """Check the shape ``(B, M)``, move to the layer's device and dtype, clip to +-INPUT_LIMIT."""
+        """Check the shape ``(B, M)``, move to the layer's device and compute dtype (its own, float32 for
+        float16 / bfloat16 parameters), clip to +-INPUT_LIMIT."""
         if x.dim() != 2 or x.shape[1] != self.n_inputs:
             raise ValueError(f"expected input of shape (B, {self.n_inputs}), got {tuple(x.shape)}")
-        x = x.to(device=self.centres.device, dtype=self.centres.dtype)
+        x = x.to(device=self.centres.device, dtype=compute_dtype(self.centres.dtype))
         return x.clamp(-INPUT_LIMIT, INPUT_LIMIT)
 
 

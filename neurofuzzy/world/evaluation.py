@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import torch
 
 from neurofuzzy.atomic import atomic_path, write_text_atomic
-from neurofuzzy.fuzzy.layer import TSFuzzyLayer
+from neurofuzzy.fuzzy.layer import TSFuzzyLayer, compute_dtype
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
 from neurofuzzy.world.expert import ScriptedExpert
 from neurofuzzy.world.metrics import METRIC_KEYS, optimal_lengths, suite_metrics
@@ -44,17 +44,18 @@ def run_controller(
     fused: bool = True,
     threads: int | None = None,
 ) -> SimulationResult:
-    """Simulate ``scenarios`` with ``controller``, in the controller's dtype and on its device when it is an
-    ``nn.Module`` (otherwise in the scenarios' own). A plain :class:`TSFuzzyLayer` or :class:`SharedTermLayer`
-    runs through :meth:`TSFuzzyLayer.infer` (the fast inference-only path) unless ``fused=False``; ``threads`` as
-    in :func:`simulate`. A :class:`~neurofuzzy.world.expert.ScriptedExpert` is run as its own steering policy
-    (in the scenarios' dtype; ``config`` is the robot it drives)."""
+    """Simulate ``scenarios`` with ``controller``, in the controller's dtype (float32 for a float16 / bfloat16
+    layer) and on its device when it is an ``nn.Module`` (otherwise in the scenarios' own). A plain
+    :class:`TSFuzzyLayer` or :class:`SharedTermLayer` runs through :meth:`TSFuzzyLayer.infer` (the fast
+    inference-only path) unless ``fused=False``; ``threads`` as in :func:`simulate`. A
+    :class:`~neurofuzzy.world.expert.ScriptedExpert` is run as its own steering policy (in the scenarios' dtype;
+    ``config`` is the robot it drives)."""
     if isinstance(controller, ScriptedExpert):
         return simulate(scenarios, steering=controller.steering, config=config, record=record, threads=threads)
     dtype = _dtype_of(controller)
-    if dtype is not None:
+    if dtype is not None:  # a float16 / bfloat16 layer computes in float32: so does the robot it drives
         device = next(iter(controller.parameters())).device  # type: ignore[union-attr]
-        scenarios = scenarios.to(device=device, dtype=dtype)
+        scenarios = scenarios.to(device=device, dtype=compute_dtype(dtype))
     if fused and type(controller) in (TSFuzzyLayer, SharedTermLayer):
         controller = controller.infer
     return simulate(scenarios, controller, config=config, record=record, threads=threads)
