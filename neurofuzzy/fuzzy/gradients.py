@@ -86,10 +86,11 @@ def eq17(
         d_r += w.T @ err
         if d_p is not None:
             d_p += torch.einsum("cn,cm,ck->nmk", w, xs, err)
-    dtype = layer.singletons.dtype  # gradients come back in the parameters' dtype
-    grads = [(g / n_samples).to(dtype) for g in premise]
+    dtype = layer.singletons.dtype  # gradients come back in the parameters' dtype (summed over terms before)
+    grads = [g / n_samples for g in premise]
     if isinstance(layer, SharedTermLayer):
         grads = [layer.sum_over_terms(g) for g in grads]
+    grads = [g.to(dtype) for g in grads]
     out = dict(zip(premise_parameters(layer), grads, strict=True))
     out["singletons"] = (d_r / n_samples).to(dtype)
     if d_p is not None:

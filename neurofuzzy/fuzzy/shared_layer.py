@@ -216,7 +216,8 @@ class SharedTermLayer(nn.Module):
     def sum_over_terms(self, per_rule: torch.Tensor) -> torch.Tensor:
         """``(N, M)`` per-rule gradient -> ``(T,)``: each term gets the sum over the (rule, input) pairs that use it
         (the chain rule through the gather of :attr:`centres` / :attr:`widths`)."""
-        return torch.zeros_like(self.term_centres).index_add(0, self.rule_index.reshape(-1), per_rule.reshape(-1))
+        zeros = torch.zeros_like(self.term_centres, dtype=per_rule.dtype)  # summed in the gradient's own dtype
+        return zeros.index_add(0, self.rule_index.reshape(-1), per_rule.reshape(-1))
 
     # --- the per-rule view: TSFuzzyLayer's forward reads these ---------------------------------------------
 
