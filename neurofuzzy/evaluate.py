@@ -208,7 +208,7 @@ def write_workspace_plots(
     from neurofuzzy.views.workspace_plots import plot_workspace, save_figure
 
     suites = [s for s in (canonical_scenario(), scenarios.select(slice(0, max(n_plots, 0)))) if len(s)]
-    names = iter(unique_file_names(f"workspace_{i}" for s in suites for i in s.ids))
+    names = iter(f"workspace_{n}" for n in unique_file_names(i for s in suites for i in s.ids))
     written = []
     for suite in suites:
         paths = {name: run_controller(c, suite, config, record=True).trajectory for name, c in controllers.items()}
