@@ -16,6 +16,8 @@ controllers), --plots writes workspace figures (PNG) of the first scenarios with
 training drive, after training, memberships, singletons) into --out, with the tuned controller given by
 --controller (default: the newest runs/*/controller.json under the current directory).
 A path may name a file of the shipped data as shipped:NAME (shipped:scenarios/test.csv = data/scenarios/test.csv).
+Every output (--json, --per-scenario, --plots, --out) is checked before the evaluation runs; a bad input or output
+is one line and exit code 2. A figure's file name comes from its scenario id made safe and unique, inside --plots.
 """
 
 from __future__ import annotations
