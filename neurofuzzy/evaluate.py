@@ -49,6 +49,7 @@ from neurofuzzy.world.expert import ScriptedExpert
 from neurofuzzy.world.metrics import suite_metrics
 from neurofuzzy.world.navigation import RobotConfig
 from neurofuzzy.world.scenarios import ScenarioFileError, canonical_scenario, load_scenarios
+from neurofuzzy.world.table_files import not_a_regular_file
 
 # --- defaults ------------------------------------------------------------------------------------------
 SCENARIOS = f"{SHIPPED}scenarios/test.csv"  # the shipped test suite
@@ -154,6 +155,8 @@ def evaluate(argv: Sequence[str] | None = None) -> list[dict]:
         scenarios = load_scenarios(resolve_path(a.scenarios))
         controllers = {}
         for p in a.controller:
+            if p != "expert" and (why := not_a_regular_file(resolve_path(p))) is not None:
+                fail(f"--controller: {p}: {why}")  # stat before open: a FIFO would block the reader forever
             try:
                 controllers[str(p)] = (
                     ScriptedExpert(config) if p == "expert" else load_controller(resolve_path(p), dtype=DTYPE)

@@ -392,6 +392,18 @@ def test_evaluate_refuses_a_checkpoint_or_binary_controller_in_one_line(tmp_path
         assert_one_line(err, path.name)
 
 
+def test_evaluate_refuses_a_fifo_or_folder_controller_without_opening_it(tmp_path):
+    os.mkfifo(tmp_path / "c.json")
+    (tmp_path / "d.json").mkdir()
+    for name, words in (("c.json", "FIFO"), ("d.json", "is a folder")):
+        proc = subprocess.run([sys.executable, "-m", "neurofuzzy.evaluate", "--controller", str(tmp_path / name),
+                               "--scenarios", str(ROOT / "data" / "scenarios" / "canonical.csv")],
+                              capture_output=True, text=True, timeout=300, cwd=ROOT,
+                              env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
+        assert proc.returncode == 2 and proc.stdout == ""
+        assert_one_line(proc.stderr, "--controller", name, words)
+
+
 # --- 4. start = goal: no NaN SPL ------------------------------------------------------------------------------
 
 

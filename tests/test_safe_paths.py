@@ -31,3 +31,22 @@ def test_repeated_ids_get_distinct_names():
     names = unique_file_names(["a", "A", "a", "a-2", "../a"])
     assert len({n.lower() for n in names}) == 5
     assert names[0] == "a"
+
+
+def test_output_checks_create_nothing_and_say_why(tmp_path):
+    from neurofuzzy.safe_paths import output_file_problem, output_folder_problem
+
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "dir").mkdir()
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    assert output_folder_problem(tmp_path / "new" / "deeper") is None
+    assert output_folder_problem(tmp_path / "dir") is None
+    assert output_folder_problem(tmp_path / "file") == f"{tmp_path / 'file'} is not a folder"
+    assert "on the way to" in output_folder_problem(tmp_path / "file" / "sub")
+    assert output_file_problem(tmp_path / "new" / "m.json") is None
+    assert output_file_problem(tmp_path / "file") is None  # replaced atomically
+    assert output_file_problem(tmp_path / "dir") == f"{tmp_path / 'dir'} is a folder, not a file"
+    assert output_file_problem(f"{tmp_path}/new/") == f"{tmp_path}/new/ names a folder, not a file"
+    assert output_file_problem(tmp_path / "file" / "m.json") == f"{tmp_path / 'file'} is not a folder"
+    assert output_file_problem("m.json") is None  # the current folder
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
