@@ -18,6 +18,7 @@ import pytest
 import torch
 
 from neurofuzzy import evaluate as evaluate_cli
+from neurofuzzy.safe_paths import safe_file_name
 from neurofuzzy.world import drives as drives_cli
 from neurofuzzy.world import expert as expert_cli
 from neurofuzzy.world.drives import DRIVE_COLUMNS, DriveFileError, load_demonstrations, read_drive, write_drive
@@ -211,14 +212,16 @@ def test_the_writer_refuses_a_drive_in_degrees_and_writes_nothing(tmp_path):
 def test_an_escaping_scenario_id_stays_inside_the_experts_out(tmp_path, capsys, monkeypatch):
     work = tmp_path / "a" / "b"
     work.mkdir(parents=True)
-    scenarios = scenario_file(tmp_path, f"{HEADER}\n../../x,{GOOD_ROW}\n/tmp/abs,{GOOD_ROW.replace(',2,', ',-2,')}\n")
+    absolute = tmp_path / "abs"  # an absolute id, inside this test's folder so that no other file is at risk
+    other_row = GOOD_ROW.replace(",2,", ",-2,")
+    scenarios = scenario_file(tmp_path, f"{HEADER}\n../../x,{GOOD_ROW}\n{absolute},{other_row}\n")
     monkeypatch.chdir(work)
     before = tree(tmp_path)
     code, out, _ = run(expert_cli.main, ["--scenarios", scenarios, "--out", "out"], capsys)
     assert code == 0 and "wrote 2 drive file(s)" in out
     new = set(tree(tmp_path)) - set(before)
-    assert new == {"a/b/out/x.csv", "a/b/out/tmp_abs.csv"}
-    assert not Path("/tmp/abs.csv").exists()
+    assert new == {"a/b/out/x.csv", f"a/b/out/{safe_file_name(absolute)}.csv"}
+    assert not Path(f"{absolute}.csv").exists()
 
 
 def test_ids_that_make_the_same_file_name_get_two_files(tmp_path):
