@@ -100,8 +100,8 @@ def test_steering_in_degrees_is_refused_even_when_the_heading_looks_like_radians
 
 
 def test_shipped_drives_pass_the_unit_check():
-    demos = ROOT / "data" / "demos"
-    assert load_demonstrations(demos).summary.drives == len(list(demos.glob("*.csv"))) >= 40
+    for demos in (ROOT / "data" / "demos", ROOT / "data" / "demos-cluttered"):
+        assert load_demonstrations(demos).summary.drives == len(list(demos.glob("*.csv"))) >= 40
 
 
 @pytest.mark.parametrize("speed", [0.0, -1.0])
