@@ -18,19 +18,22 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from neurofuzzy.fuzzy.controller_file import ControllerFileError
 from neurofuzzy.learn.config import RunConfig
-from neurofuzzy.learn.pipeline import OptionError, TrainingRun, refuse_unused, summary_table
+from neurofuzzy.learn.pipeline import OptionError, TrainingRun, TrainingStopped, refuse_unused, summary_table
+from neurofuzzy.learn.training import TrainingDataError
 from neurofuzzy.settings import ConfigError, add_arguments, find_setting, given_settings, replace_settings
 from neurofuzzy.views.progress import ProgressBar, progress_for
 from neurofuzzy.world.drives import DriveFileError
 from neurofuzzy.world.scenarios import ScenarioFileError
 
-#: Errors that mean the input (files, options, run directory) is wrong: reported in one line, exit code 2.
-BAD_INPUT = (DriveFileError, ScenarioFileError, ControllerFileError, FileNotFoundError, FileExistsError, ValueError)
+#: Errors that mean the input (files, options, run directory) is wrong: reported in one line, exit code 2
+#: (ValueError covers the run folder's, the checkpoint's and the data's own errors).
+BAD_INPUT = (DriveFileError, ScenarioFileError, ControllerFileError, TrainingDataError, FileNotFoundError,
+             FileExistsError, ValueError)  # fmt: skip
 
 
 def build_parser(prog: str | None = None) -> tuple[argparse.ArgumentParser, dict]:
@@ -47,14 +50,25 @@ def build_parser(prog: str | None = None) -> tuple[argparse.ArgumentParser, dict
     return parser, by_dest
 
 
-def setup_logging(out: Path) -> None:
+def setup_logging(out: Path) -> list[logging.Handler]:
+    """Log lines to stderr and ``out/train.log``; returns the handlers (:func:`close_logging` removes them)."""
     out.mkdir(parents=True, exist_ok=True)
     fmt = logging.Formatter("%(asctime)s %(message)s", "%H:%M:%S")
     root = logging.getLogger("neurofuzzy")
     root.setLevel(logging.INFO)
-    for handler in (logging.StreamHandler(sys.stderr), logging.FileHandler(out / "train.log")):
+    handlers = [logging.StreamHandler(sys.stderr), logging.FileHandler(out / "train.log")]
+    handlers[0].addFilter(lambda record: not getattr(record, "file_only", False))  # said once, by fail()
+    for handler in handlers:
         handler.setFormatter(fmt)
         root.addHandler(handler)
+    return handlers
+
+
+def close_logging(handlers: Sequence[logging.Handler]) -> None:
+    root = logging.getLogger("neurofuzzy")
+    for handler in handlers:
+        root.removeHandler(handler)
+        handler.close()
 
 
 def _option_message(error: ConfigError) -> str:
@@ -98,14 +112,26 @@ def main(argv: Sequence[str] | None = None) -> int:
         return fail(str(e))
     except BAD_INPUT as e:
         return fail(str(e))
+    except OSError as e:  # e.g. a folder that cannot be read
+        return fail(f"{e.filename}: {e.strerror}" if e.filename else str(e))
     out = run.out
-    setup_logging(out)
+    handlers = setup_logging(out)
+    try:
+        return _run(run, progress, prog, fail)
+    finally:
+        run.close()
+        close_logging(handlers)
+
+
+def _run(run: TrainingRun, progress: object, prog: str, fail: Callable[[str], int]) -> int:
+    out = run.out
     if run.cfg.tensorboard:
         from neurofuzzy.views.tensorboard import TensorBoardCallback
         from neurofuzzy.views.tuning_board import TuningTensorBoard
 
         scenarios = run.inputs.validation_scenarios.select(range(4))
-        board = TensorBoardCallback(out / "tensorboard", scenarios=scenarios, robot_config=run.cfg.robot)
+        board = TensorBoardCallback(out / "tensorboard", scenarios=scenarios, robot_config=run.cfg.robot,
+                                    purge_step=run.resumed_step)  # fmt: skip
         run.add_callback(board)
         run.tuning_callbacks.append(TuningTensorBoard(board))  # tune/... scalars in the same event file
     redirect = contextlib.nullcontext()
@@ -122,6 +148,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"\ninterrupted: checkpoint in {out / 'checkpoint.pt'}; continue with "
               f"`{_command(prog)} --resume --out {out}`", file=sys.stderr)  # fmt: skip
         return 130
+    except TrainingStopped as e:
+        logging.getLogger("neurofuzzy.train").error("error: %s", e, extra={"file_only": True})
+        return fail(str(e))
     print()
     print(summary_table(metrics))
     print(f"\nbest round {metrics['best_round']}; {metrics['elapsed_s']:.0f} s; wrote {out}{os.sep}controller.json")

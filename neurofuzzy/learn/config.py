@@ -36,10 +36,18 @@ from neurofuzzy.world.navigation import RobotConfig
 
 
 def _device_problem(name: str) -> str | None:
+    """Refuse a name that is not a torch device, or a device this machine does not have."""
     try:
-        torch.device(name)
+        device = torch.device(name)
     except (RuntimeError, ValueError):
         return f"not a torch device: {name!r} (cpu, cuda, cuda:1, mps, ...)"
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            return f"{name}: CUDA is not available on this machine (torch {torch.__version__}); use --device cpu"
+        if device.index is not None and device.index >= torch.cuda.device_count():
+            return f"{name}: this machine has {torch.cuda.device_count()} CUDA device(s) (cuda:0 ...)"
+    if device.type == "mps" and not torch.backends.mps.is_available():
+        return f"{name}: MPS is not available on this machine; use --device cpu"
     return None
 
 
@@ -53,6 +61,9 @@ class DataConfig:
     near_weight: float = setting(4.0, "extra sample weight near the obstacle: 1 + near_weight * "
                                  "exp(-d_obs / near_distance)", "1", minimum=0)  # fmt: skip
     near_distance: float = setting(5.0, "decay distance of that extra weight", "units", exclusive_minimum=0)
+    allow_no_validation: bool = setting(False, "train even when no drive (or no sample) is left for validation, "
+                                        "e.g. with a single drive; the epoch kept is then the one with the lowest "
+                                        "training loss and the imitation RMSE is not measured")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -105,7 +116,7 @@ class ValidationConfig:
     """What the run is judged on: held-out drives (best epoch) and a scenario suite (best round)."""
 
     fraction: float = setting(0.2, "share of the drives held out for validation (whole drives)", "1",
-                              flag="--validation-fraction", minimum=0, exclusive_maximum=1)  # fmt: skip
+                              flag="--validation-fraction", exclusive_minimum=0, exclusive_maximum=1)  # fmt: skip
     scenarios: str = setting(f"{SHIPPED}scenarios/validation.csv,{SHIPPED}scenarios/cluttered-validation.csv",
                              "closed-loop validation suites (comma-separated, one obstacle and cluttered); the "
                              "round kept is the one that does best on them", flag="--validation-scenarios",

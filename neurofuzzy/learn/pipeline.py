@@ -43,7 +43,14 @@ from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 from neurofuzzy.learn.aggregation import aggregate, near_obstacle_weights
 from neurofuzzy.learn.config import RunConfig
-from neurofuzzy.learn.training import Trainer, TrainingData, evaluate_loss
+from neurofuzzy.learn.run_folder import (
+    RunFolderLock,
+    check_folder_path,
+    refuse_busy,
+    refuse_other_outputs,
+    remove_stale_temporaries,
+)
+from neurofuzzy.learn.training import NumericalError, Trainer, TrainingData, TrainingDataError, evaluate_loss
 from neurofuzzy.learn.tuning_phase import TuningPhase
 from neurofuzzy.settings import (
     find_setting,
@@ -71,6 +78,20 @@ class OptionError(ValueError):
     where the other settings leave it unused; the message names it."""
 
 
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be resumed from (empty, truncated, not a torch file, not a run's)."""
+
+
+class NoLearnableDataError(ValueError):
+    """Data that gives the fit nothing to learn from, or no drive to validate on; the message names the data."""
+
+
+class TrainingStopped(RuntimeError):
+    """The run stopped on a non-finite loss, gradient or parameter; the message (one line) says where, why and how
+    to resume. The checkpoint of the last good epoch is kept and records the stop (:attr:`RunState.numerical_stop`),
+    so ``--resume`` may then change the ``train`` settings."""
+
+
 @dataclass
 class RunState:
     """Where a run is; saved in the checkpoint (tensors, numbers, strings, lists and dicts only)."""
@@ -87,6 +108,7 @@ class RunState:
     changes: list[str] = field(default_factory=list)  # settings changed on resume, with when
     tuner: dict[str, Any] | None = None  # the tuning phase's state (CMA-ES included), after every generation
     tuned: dict[str, Any] = field(default_factory=dict)  # the tuned controller's validation metrics
+    numerical_stop: dict[str, Any] | None = None  # where and why the run stopped on a non-finite number
 
 
 @dataclass
@@ -106,7 +128,33 @@ class RunInputs:
 def _training_data(demos: DemonstrationSet, cfg: RunConfig) -> TrainingData:
     inputs, targets = demos.inputs, demos.targets
     weights = near_obstacle_weights(inputs[:, 1], cfg.data.near_weight, cfg.data.near_distance)
-    return TrainingData(inputs, targets, weights)
+    try:
+        return TrainingData(inputs, targets, weights)
+    except TrainingDataError as e:  # name the drive file and row of the first bad sample
+        bad = ~(torch.isfinite(inputs).all(1) & torch.isfinite(targets).all(1))
+        if weights is not None:
+            bad |= ~torch.isfinite(weights)
+        if not bool(bad.any()):
+            raise
+        i = int(bad.nonzero()[0, 0])
+        path, row = demos.paths[int(demos.drive_index[i])], int(demos.row_index[i])
+        values = ", ".join(f"{v:g}" for v in [*inputs[i].tolist(), *targets[i].tolist()])
+        raise TrainingDataError(f"{path}: row {row}: the sample (theta_obs, d_obs, theta_rep) = ({values}) is not "
+                                "finite") from None  # fmt: skip
+
+
+def _learnable(data: DemonstrationSet, summary: LoadSummary, cfg: RunConfig, split: Split) -> None:
+    """Refuse data with no sample to fit, or no validation sample (unless ``--allow-no-validation``)."""
+    if len(split.train) == 0:
+        why = (f"the obstacle is never in view in its {summary.rows} rows" if summary.seen == 0
+               else f"every seen row was left out ({summary})")  # fmt: skip
+        raise NoLearnableDataError(f"{cfg.data.demos}: no learnable sample in the {split.train.n_drives} training "
+                                   f"drives: {why}")  # fmt: skip
+    if len(split.validation) == 0 and not cfg.data.allow_no_validation:
+        raise NoLearnableDataError(
+            f"{cfg.data.demos}: the {split.validation.n_drives} validation drives hold no learnable sample (the "
+            "obstacle is never in view); add drives, change --seed, or pass --allow-no-validation"
+        )
 
 
 def _paths(value: str) -> list[Path]:
@@ -122,7 +170,12 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
     """
     dtype, device = cfg.torch_dtype, torch.device(cfg.device)
     data = load_demonstrations(resolve_path(cfg.data.demos), cfg.robot, dtype=dtype, device=device)
-    split = split_by_drive(data, cfg.validation.fraction, cfg.seed)
+    try:
+        split = split_by_drive(data, cfg.validation.fraction, cfg.seed,
+                               allow_no_validation=cfg.data.allow_no_validation)  # fmt: skip
+    except ValueError as e:
+        raise NoLearnableDataError(f"{cfg.data.demos}: {e}") from None
+    _learnable(data, data.summary, cfg, split)
     aggregation = Scenarios.concat([split.train.scenarios(), load_suites(_paths(cfg.aggregation.scenarios))])
     return RunInputs(
         data_summary=data.summary,
@@ -141,11 +194,27 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
 
 
 def read_checkpoint(out: str | Path) -> dict[str, Any]:
-    """The checkpoint of the run in ``out`` (``torch.load(weights_only=True)``)."""
+    """The checkpoint of the run in ``out`` (``torch.load(weights_only=True)``).
+
+    Raises:
+        FileNotFoundError: there is none.
+        CheckpointError: it is empty, truncated, not a torch file or not the checkpoint of a run.
+    """
     path = Path(out) / CHECKPOINT
-    if not path.exists():
+    if not path.is_file():
         raise FileNotFoundError(f"{path}: no checkpoint to resume from")
-    return torch.load(path, weights_only=True)
+    if path.stat().st_size == 0:
+        raise CheckpointError(f"{path}: the checkpoint is empty; it cannot be resumed (start a new run)")
+    try:
+        doc = torch.load(path, weights_only=True)
+    except Exception as e:  # torch raises RuntimeError, EOFError, pickle and zip errors for a damaged file
+        reason = str(e).strip().splitlines()[0][:120] if str(e).strip() else type(e).__name__
+        raise CheckpointError(f"{path}: cannot be read as a checkpoint (truncated or not a torch file: {reason}); "
+                              "it cannot be resumed (start a new run)") from None  # fmt: skip
+    missing = [k for k in ("run_config", "trainer", "run") if not isinstance(doc, dict) or k not in doc]
+    if missing:
+        raise CheckpointError(f"{path}: not the checkpoint of a training run (no {', '.join(missing)})")
+    return doc
 
 
 def saved_config(checkpoint: Mapping[str, Any]) -> RunConfig:
@@ -181,9 +250,12 @@ def resume_config(saved: RunConfig, given: Mapping[str, Any], state: RunState) -
         if value == old:
             continue
         policy = s.meta["on_resume"]
+        if state.numerical_stop and path.startswith("train.") and policy == "refuse":
+            policy = "apply"  # the run cannot go on as it was: its train settings may change
         was = f"{s.flag} {format_value(value)}: the run was started with {format_value(old)}"
         if policy == "refuse":
-            raise OptionError(f"{was}; --resume continues a run with its own settings (start a new run to change it)")
+            raise OptionError(f"{was}; --resume continues a run with its own settings (start a new run to change "
+                              "it; the train settings may change after a numerical stop)")
         if policy == "extend":
             if state.phase == "done":
                 raise OptionError(f"{was} and has finished; start a new run to train longer")
@@ -234,6 +306,8 @@ class TrainingRun:
             of its methods).
         checkpoint: a checkpoint to continue from (:meth:`resume` reads it).
         changes: settings changed on resume (logged when the run continues).
+        lock: the held lock of ``cfg.out`` (:meth:`from_config` and :meth:`resume` take it); released when the
+            run ends (:meth:`run`) or by :meth:`close`.
     """
 
     def __init__(
@@ -243,40 +317,99 @@ class TrainingRun:
         callbacks: Iterable[Any] = (),
         checkpoint: Mapping[str, Any] | None = None,
         changes: Iterable[str] = (),
+        lock: RunFolderLock | None = None,
     ) -> None:
         self.cfg, self.inputs = cfg, inputs
         self.out = Path(cfg.out)
+        self.lock = lock
+        self.removed_temporaries: list[Path] = []  # left by a killed write, removed when the lock was taken
         self.callbacks = list(callbacks)
         self.expert = ScriptedExpert(cfg.robot, margin=cfg.aggregation.expert_margin)
         self.layer = inputs.start
         self.trainer = Trainer(self.layer, cfg.train, [_EpochRelay(self)], seed=cfg.seed)
         self.state = RunState()
         if checkpoint is not None:
-            self.trainer.load_state_dict(checkpoint["trainer"])
             self.state = RunState(**checkpoint["run"])
+            # After a numerical stop with new train settings the saved optimiser state (its rates, Adam's moments
+            # of the diverging steps) is not carried over: the optimiser starts afresh at the new settings.
+            fresh = self.state.numerical_stop is not None and saved_config(checkpoint).train != cfg.train
+            self.trainer.load_state_dict(checkpoint["trainer"], optimizer=not fresh)
         self.new_changes = list(changes)
         self.tuning_callbacks: list[Any] = []  # generation callbacks of the tuning phase (on_generation)
         self._clock = time.perf_counter()
 
     @classmethod
     def from_config(cls, cfg: RunConfig, callbacks: Iterable[Any] = ()) -> TrainingRun:
-        """A new run: refuses a folder that holds a run's checkpoint, reads the inputs, writes nothing yet."""
+        """A new run: refuses a folder in use by another process or holding a run's outputs, reads the inputs,
+        then takes the folder's lock (creating the folder); writes nothing else yet.
+
+        Raises:
+            RunFolderError: ``cfg.out`` is not a usable folder, is in use or holds another run's outputs.
+            FileExistsError: it holds a run's checkpoint (resume it).
+        """
         if not cfg.out:
             raise ValueError("the run needs an output folder (RunConfig.out)")
-        if (Path(cfg.out) / CHECKPOINT).exists():
-            raise FileExistsError(f"{cfg.out} already holds a run; pass --resume to continue it or choose --out")
-        return cls(cfg, load_inputs(cfg), callbacks)
+        out = Path(cfg.out)
+        check_folder_path(out)
+        refuse_busy(out)
+        refuse_other_outputs(out)
+        inputs = load_inputs(cfg)  # reads everything before the folder is touched
+        lock = RunFolderLock(out).acquire()
+        try:
+            refuse_other_outputs(out)  # again, now that no other run can write there
+            removed = remove_stale_temporaries(out)
+            run = cls(cfg, inputs, callbacks, lock=lock)
+        except BaseException:
+            lock.release(remove_if_unused=True)
+            raise
+        run.removed_temporaries = removed
+        return run
 
     @classmethod
     def resume(
         cls, out: str | Path, given: Mapping[str, Any] | None = None, callbacks: Iterable[Any] = ()
     ) -> TrainingRun:
         """Continue the run in ``out`` with its saved settings; ``given`` are options given again (dotted path ->
-        value, see :func:`resume_config`, which raises :class:`OptionError` for a conflicting one)."""
-        checkpoint = read_checkpoint(out)
-        state = RunState(**checkpoint["run"])
-        cfg, changes = resume_config(saved_config(checkpoint), {**(given or {}), "out": str(out)}, state)
-        return cls(cfg, load_inputs(cfg), callbacks, checkpoint, changes)
+        value, see :func:`resume_config`, which raises :class:`OptionError` for a conflicting one).
+
+        Raises:
+            FileNotFoundError: no checkpoint in ``out``.
+            RunFolderError: another process is using ``out``, or it cannot be written.
+            CheckpointError: the checkpoint cannot be read.
+        """
+        check_folder_path(out)
+        if not (Path(out) / CHECKPOINT).is_file():
+            raise FileNotFoundError(f"{Path(out) / CHECKPOINT}: no checkpoint to resume from")
+        lock = RunFolderLock(out).acquire()
+        try:
+            checkpoint = read_checkpoint(out)
+            state = RunState(**checkpoint["run"])
+            cfg, changes = resume_config(saved_config(checkpoint), {**(given or {}), "out": str(out)}, state)
+            removed = remove_stale_temporaries(out)
+            run = cls(cfg, load_inputs(cfg), callbacks, checkpoint, changes, lock=lock)
+        except BaseException:
+            lock.release()
+            raise
+        run.removed_temporaries = removed
+        return run
+
+    def close(self) -> None:
+        """Release the run folder's lock (:meth:`run` does when it returns or raises)."""
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
+
+    @property
+    def resumed_step(self) -> int | None:
+        """For a resumed run, the first TensorBoard step it may log again (events at this step and later in the
+        folder's earlier event files are to be dropped: they were logged after the checkpoint was written); None
+        for a new run. Epochs are steps; in the tuning phase, generations are too."""
+        if not self.state.before:
+            return None
+        step = self.trainer.state.global_epoch
+        if self.state.phase == "tune" and self.state.tuner is not None:
+            step = max(step, int(self.state.tuner.get("state", {}).get("generation", 0)))
+        return step + 1
 
     def add_callback(self, callback: Any) -> None:
         """Add an observer (see :class:`neurofuzzy.learn.callbacks.TrainingCallback`)."""
@@ -298,6 +431,24 @@ class TrainingRun:
         doc = {"run_config": to_dict(self.cfg), "trainer": self.trainer.state_dict(), "run": asdict(self.state)}
         with atomic_path(self.out / CHECKPOINT) as tmp:
             torch.save(doc, tmp)
+
+    def _record_numerical_stop(self, error: NumericalError) -> TrainingStopped:
+        """Mark the checkpoint on disk (the last completed epoch or phase; what is in memory is mid-epoch and is
+        not saved) with the stop, and return the one-line error that says how to go on."""
+        st, cfg = self.state, self.cfg
+        stop = {"round": st.round, "epoch": error.epoch, "global_epoch": error.global_epoch, "cause": error.cause}
+        doc = read_checkpoint(self.out)
+        doc["run"]["numerical_stop"] = stop
+        with atomic_path(self.out / CHECKPOINT) as tmp:
+            torch.save(doc, tmp)
+        flags = [find_setting(RunConfig, path=f"train.{name}") for name in error.settings]
+        blamed = ", ".join(f"{s.flag} {format_value(_get(cfg, s.path))}" for s in flags)
+        retry = " ".join(f"{s.flag} {_smaller(_get(cfg, s.path))}" for s in flags)
+        kept = doc["trainer"]["trainer"]["global_epoch"]
+        message = (f"epoch {error.epoch} of round {st.round}: {error.cause} ({blamed} too large?); the checkpoint "
+                   f"of the last good epoch ({kept}) in {self.out} is kept: resume with --resume --out {self.out} "
+                   f"{retry}")  # fmt: skip
+        return TrainingStopped(message)
 
     # --- pieces ------------------------------------------------------------------------------------------
 
@@ -327,7 +478,8 @@ class TrainingRun:
         return {k: v.detach().clone() for k, v in self.layer.state_dict().items()}
 
     def _write_config(self) -> None:
-        write_text_atomic(self.out / "config.json", json.dumps(to_dict(self.cfg), indent=2) + "\n")
+        text = json.dumps(to_dict(self.cfg), indent=2, allow_nan=False)  # strict JSON: the settings are finite
+        write_text_atomic(self.out / "config.json", text + "\n")
 
     # --- phases ------------------------------------------------------------------------------------------
 
@@ -335,9 +487,20 @@ class TrainingRun:
         """Run (or finish) the whole pipeline; returns the metrics written to ``metrics.json``.
 
         Sets torch's CPU thread count first when ``cfg.threads`` is not 0."""
+        try:
+            return self._run()
+        finally:
+            self.close()
+
+    def _run(self) -> dict[str, Any]:
         if self.cfg.threads:
             torch.set_num_threads(self.cfg.threads)
-        self.out.mkdir(parents=True, exist_ok=True)
+        if self.lock is None:  # a run made with the constructor: take the folder now
+            self.lock = RunFolderLock(self.out).acquire()
+            self.removed_temporaries = remove_stale_temporaries(self.out)
+        if self.removed_temporaries:
+            log.info("removed %d temporary files left by an interrupted write: %s", len(self.removed_temporaries),
+                     ", ".join(p.name for p in self.removed_temporaries))  # fmt: skip
         if self.state.before:
             self._log_resume()
         else:
@@ -364,6 +527,10 @@ class TrainingRun:
     def _log_resume(self) -> None:
         st = self.state
         log.info("resuming %s: round %d, phase %s, epoch %d", self.out, st.round, st.phase, self.trainer.state.epoch)
+        if st.numerical_stop:
+            stop = st.numerical_stop
+            self.new_changes.insert(0, f"stopped at epoch {stop['epoch']} of round {stop['round']}: {stop['cause']}")
+            st.numerical_stop = None
         for change in self.new_changes:
             log.info("resume: %s", change)
         if self.new_changes:
@@ -376,7 +543,10 @@ class TrainingRun:
         data = self.current_data()
         log.info("round %d: fitting %d samples (%s)", st.round, len(data), cfg.train.method)
         self.notify("on_fit_start", st.round, trainer.state.epoch, cfg.train.epochs)
-        trainer.fit(data, self.inputs.val_demos)
+        try:
+            trainer.fit(data, self.inputs.val_demos)
+        except NumericalError as e:
+            raise self._record_numerical_stop(e) from None
         self.notify("on_fit_end", st.round)
         ts = trainer.state
         best = next((h for h in ts.history if h["epoch"] == ts.best_epoch), None)
@@ -439,6 +609,10 @@ class TrainingRun:
             self.save_checkpoint()
 
         result = phase.run(st.tuner, save)
+        bad = [k for k, v in self.layer.state_dict().items() if not bool(torch.isfinite(v).all())]
+        if bad:
+            raise TrainingStopped(f"tuning: the best candidate (generation {result.generation}) has non-finite "
+                                  f"{', '.join(bad)}; nothing was written (the checkpoint in {self.out} is kept)")
         metrics = self._measured()
         st.tuned = {**metrics, "generation": result.generation, "generations": result.generations,
                     "stopped": result.stopped, "validation_cost": result.validation["cost"],
@@ -457,6 +631,10 @@ class TrainingRun:
         The "after" figures are the best round's own, measured when it was evaluated (same parameters), or the
         tuned controller's after ``--tune cmaes``."""
         st = self.state
+        bad = [k for k, v in st.best_parameters.items() if not bool(torch.isfinite(v).all())]
+        if bad:  # the fit never keeps such an epoch; a last guard so that no controller.json of NaN is written
+            raise TrainingStopped(f"the kept controller's {', '.join(bad)} are not finite; nothing was written "
+                                  f"(the checkpoint in {self.out} is kept)")  # fmt: skip
         self.layer.load_state_dict(st.best_parameters)
         best = st.tuned or st.rounds[st.best_round]
         after = {"imitation_rmse_deg": best["imitation_rmse_deg"], "closed_loop": {k: best[k] for k in METRIC_KEYS}}
@@ -488,6 +666,11 @@ class TrainingRun:
         from neurofuzzy.export import export_all
 
         return [str(p.name) for p in export_all(self.layer, self.out).values()]
+
+
+def _smaller(value: float) -> str:
+    """A tenth of a step size, as an example of a smaller one."""
+    return f"{value / 10:g}" if value > 0 else "X"
 
 
 def _is_number(v: Any) -> bool:
@@ -525,6 +708,6 @@ def summary_table(metrics: dict[str, Any]) -> str:
 
 
 __all__ = [
-    "CHECKPOINT", "OptionError", "RunConfig", "RunInputs", "RunState", "TrainingRun", "load_inputs",
+    "CHECKPOINT", "CheckpointError", "NoLearnableDataError", "OptionError", "TrainingStopped", "RunConfig", "RunInputs", "RunState", "TrainingRun", "load_inputs",
     "read_checkpoint", "refuse_unused", "resume_config", "saved_config", "summary_table",
 ]  # fmt: skip

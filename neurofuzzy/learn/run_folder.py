@@ -21,8 +21,61 @@ LOCK_NAME = ".lock"
 _TEMPORARY = re.compile(r"^\..+\.[A-Za-z0-9_]+\.tmp(\.[^.]*)?$")
 
 
-class RunFolderBusyError(RuntimeError):
+#: What a finished or running ``train.py`` writes into its folder; a new run refuses a folder holding any of them.
+RUN_OUTPUTS = (
+    "checkpoint.pt", "controller.json", "metrics.json", "config.json", "rules.md", "rules.csv", "controller.fis",
+    "controller.fll", "train.log", "tensorboard",
+)  # fmt: skip
+
+
+class RunFolderError(ValueError):
+    """A run folder that cannot be used: not a folder, not writable, or holding another run's outputs."""
+
+
+class RunFolderBusyError(RunFolderError):
     """Another process holds the run folder; the message names the folder and, when known, that process."""
+
+
+def _busy(folder: Path, fd: int) -> RunFolderBusyError:
+    holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+    who = f" (pid {holder})" if holder.isdigit() else ""
+    return RunFolderBusyError(f"{folder}: another run{who} is using this folder; wait for it or choose --out")
+
+
+def check_folder_path(folder: str | os.PathLike) -> None:
+    """Refuse a path that exists and is not a folder (:class:`RunFolderError`)."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise RunFolderError(f"{folder}: exists and is not a folder; choose another --out")
+
+
+def refuse_busy(folder: str | os.PathLike) -> None:
+    """Raise :class:`RunFolderBusyError` if another process holds ``folder``'s lock now; creates nothing."""
+    path = Path(folder) / LOCK_NAME
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return  # no lock file (or none readable): nobody holds it, or acquire() will say why
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise _busy(Path(folder), fd) from None
+    finally:
+        os.close(fd)  # closing drops the probe's shared lock
+
+
+def refuse_other_outputs(folder: str | os.PathLike) -> None:
+    """Refuse to start a new run in a folder that holds a run's outputs: a checkpoint (``FileExistsError``:
+    resume it), or outputs without one (:class:`RunFolderError`)."""
+    folder = Path(folder)
+    if (folder / "checkpoint.pt").exists():
+        raise FileExistsError(f"{folder} already holds a run; pass --resume to continue it or choose --out")
+    found = [name for name in RUN_OUTPUTS if (folder / name).exists()]
+    if found:
+        raise RunFolderError(
+            f"{folder} holds another run's outputs ({', '.join(found)}) but no checkpoint to resume; choose another "
+            "--out (or remove them)"
+        )
 
 
 class RunFolderLock:
@@ -35,29 +88,54 @@ class RunFolderLock:
         self.folder = Path(folder)
         self.path = self.folder / LOCK_NAME
         self._fd: int | None = None
+        self.created_folder = False
 
     def acquire(self) -> RunFolderLock:
-        self.folder.mkdir(parents=True, exist_ok=True)
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        """Take the lock (creating the folder and ``.lock``).
+
+        Raises:
+            RunFolderBusyError: another process holds it.
+            RunFolderError: the path is not a folder, or the folder cannot be written.
+        """
+        check_folder_path(self.folder)
+        created = not self.folder.exists()
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as e:
+            raise RunFolderError(f"{self.folder}: cannot write into this folder ({e.strerror}); choose another "
+                                 "--out") from None  # fmt: skip
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            holder = os.pread(fd, 64, 0).decode("ascii", "replace").strip()
+            error = _busy(self.folder, fd)
             os.close(fd)
-            who = f" (pid {holder})" if holder.isdigit() else ""
-            message = f"{self.folder}: another run{who} is using this folder; wait for it or choose --out"
-            raise RunFolderBusyError(message) from None
+            raise error from None
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
-        self._fd = fd
+        self._fd, self.created_folder = fd, created
         return self
 
-    def release(self) -> None:
-        if self._fd is not None:
-            os.ftruncate(self._fd, 0)
-            fcntl.flock(self._fd, fcntl.LOCK_UN)
-            os.close(self._fd)
-            self._fd = None
+    def release(self, remove_if_unused: bool = False) -> None:
+        """Drop the lock. ``remove_if_unused``: also remove ``.lock`` and the folder when :meth:`acquire` created
+        the folder and nothing else was written into it (a run that stopped before writing anything)."""
+        if self._fd is None:
+            return
+        os.ftruncate(self._fd, 0)
+        if remove_if_unused and self.created_folder and [p.name for p in self.folder.iterdir()] == [LOCK_NAME]:
+            self.path.unlink(missing_ok=True)  # still locked: a process that opened it now is refused, then
+            self.folder.rmdir()  # one that opens it later creates a fresh folder
+        fcntl.flock(self._fd, fcntl.LOCK_UN)
+        os.close(self._fd)
+        self._fd = None
+
+    @property
+    def held(self) -> bool:
+        return self._fd is not None
+
+    def __del__(self) -> None:
+        if getattr(self, "_fd", None) is not None:
+            os.close(self._fd)  # the kernel drops the lock with the last descriptor
 
     def __enter__(self) -> RunFolderLock:
         return self.acquire()

@@ -32,30 +32,91 @@ Method = Literal["manual", "autograd", "hybrid"]
 GROUPS = ("centres", "widths", "singletons")
 
 
-class TrainingData(NamedTuple):
-    """Samples for the repulsive controller: inputs ``(S, 2)`` [theta_obs deg, d_obs units], targets ``(S, 1)``
-    theta_rep deg, optional sample weights ``(S,)``."""
+class TrainingDataError(ValueError):
+    """Training samples that cannot be trained on (a non-finite value, mismatched shapes); the message names the
+    sample and what is wrong."""
 
+
+class _Samples(NamedTuple):
     inputs: torch.Tensor
     targets: torch.Tensor
     weights: torch.Tensor | None = None
 
+
+class TrainingData(_Samples):
+    """Samples for the repulsive controller: inputs ``(S, M)`` [theta_obs deg, d_obs units], targets ``(S, K)``
+    theta_rep deg, optional sample weights ``(S,)`` (finite, >= 0).
+
+    Construction refuses a non-finite value or mismatched shapes (:class:`TrainingDataError`, naming the first bad
+    sample), since one NaN input makes every parameter's gradient NaN. ``check=False`` skips that, for pieces of
+    data already checked (the mini-batches).
+    """
+
+    def __new__(
+        cls, inputs: torch.Tensor, targets: torch.Tensor, weights: torch.Tensor | None = None, *, check: bool = True
+    ) -> TrainingData:
+        data = super().__new__(cls, inputs, targets, weights)
+        if check:
+            data.check()
+        return data
+
+    def check(self) -> None:
+        """Raise :class:`TrainingDataError` for mismatched shapes or the first sample with a non-finite value."""
+        x, y, w = self.inputs, self.targets, self.weights
+        if x.dim() != 2 or y.dim() != 2 or y.shape[0] != x.shape[0]:
+            raise TrainingDataError(f"training data: inputs must be (S, M) and targets (S, K), got "
+                                    f"{tuple(x.shape)} and {tuple(y.shape)}")  # fmt: skip
+        if w is not None and tuple(w.shape) != (x.shape[0],):
+            raise TrainingDataError(f"training data: weights must be ({x.shape[0]},), got {tuple(w.shape)}")
+        parts = [("input", x), ("target", y)] + ([("weight", w.unsqueeze(1))] if w is not None else [])
+        for name, values in parts:
+            bad = ~torch.isfinite(values).all(dim=1)
+            if bool(bad.any()):
+                row = int(bad.nonzero()[0, 0])
+                shown = ", ".join(f"{v:g}" for v in values[row].tolist())
+                raise TrainingDataError(f"training data: sample {row} has a non-finite {name} ({shown}); "
+                                        f"{int(bad.sum())} of {len(bad)} samples are not finite")  # fmt: skip
+        if w is not None and bool((w < 0).any()):
+            row = int((w < 0).nonzero()[0, 0])
+            raise TrainingDataError(f"training data: sample {row} has a negative weight ({float(w[row]):g})")
+
     def __len__(self) -> int:
         return self.inputs.shape[0]
 
-    def subset(self, index: torch.Tensor) -> TrainingData:
+    def subset(self, index: torch.Tensor | slice) -> TrainingData:
         w = None if self.weights is None else self.weights[index]
-        return TrainingData(self.inputs[index], self.targets[index], w)
+        return TrainingData(self.inputs[index], self.targets[index], w, check=False)
 
     @staticmethod
     def concat(parts: Iterable[TrainingData]) -> TrainingData:
+        """The parts one after another (each already checked)."""
         parts = list(parts)
         if any(p.weights is not None for p in parts):
-            ws = [p.weights if p.weights is not None else torch.ones(len(p), dtype=p.inputs.dtype) for p in parts]
+            ws = [p.weights if p.weights is not None else torch.ones(len(p), dtype=p.inputs.dtype, device=p.inputs.device) for p in parts]
             weights = torch.cat(ws)
         else:
             weights = None
-        return TrainingData(torch.cat([p.inputs for p in parts]), torch.cat([p.targets for p in parts]), weights)
+        inputs, targets = torch.cat([p.inputs for p in parts]), torch.cat([p.targets for p in parts])
+        return TrainingData(inputs, targets, weights, check=False)
+
+
+class NumericalError(ArithmeticError):
+    """Training produced a non-finite loss, gradient or parameter; the fit stops in the epoch it happened in.
+
+    Attributes:
+        epoch: the fit's epoch (from 1) that failed; its parameters were not kept.
+        global_epoch: the same epoch counted over every fit of the trainer.
+        cause: what became non-finite, e.g. ``"the loss became inf"``.
+        settings: the :class:`TrainConfig` fields whose values most likely caused it (``("lr",)``).
+    """
+
+    def __init__(self, epoch: int, global_epoch: int, cause: str, settings: tuple[str, ...]) -> None:
+        super().__init__(f"epoch {epoch}: {cause}")
+        self.epoch, self.global_epoch, self.cause, self.settings = epoch, global_epoch, cause, settings
+
+
+def _non_finite(value: float) -> str:
+    return "nan" if math.isnan(value) else "inf"
 
 
 def _optimizer_problem(name: str) -> str | None:
@@ -81,7 +142,7 @@ class TrainConfig:
         "centres and widths)",
     )  # fmt: skip
     epochs: int = setting(15, "epochs per fit (per aggregation round), before early stopping", "epochs",
-                          minimum=0, on_resume="extend")  # fmt: skip
+                          minimum=1, on_resume="extend")  # fmt: skip
     batch_size: int = setting(1024, "samples per mini-batch", "samples", minimum=1)
     # lr 0.5 gave the same validation SPL but drove 6 of the 21 d_obs widths to the floor
     lr: float = setting(0.1, "learning rate of the optimiser (autograd: every parameter; hybrid: centres and "
@@ -219,25 +280,63 @@ class Trainer:
 
     # --- one epoch ---------------------------------------------------------------------------------------
 
+    def _rates_of(self, group: str | None) -> tuple[str, ...]:
+        """The settings whose step sizes moved ``group`` (every group's for None)."""
+        if self.config.method == "manual":
+            gammas = dict(zip(GROUPS, ("gamma_a", "gamma_b", "gamma_c"), strict=True))
+            return (gammas[group],) if group else tuple(gammas.values())
+        if group == "singletons" and self.config.method == "hybrid":
+            return ("ridge",)
+        return ("lr",)
+
+    def _stop(self, cause: str, group: str | None) -> NumericalError:
+        st = self.state
+        return NumericalError(st.epoch + 1, st.global_epoch + 1, cause, self._rates_of(group))
+
+    def _check_batch(self, loss: torch.Tensor | None, grad_sq: torch.Tensor, params: list[torch.Tensor]) -> list[float]:
+        """Raise :class:`NumericalError` if the batch's loss or a gradient or (after the step) a parameter is not
+        finite; returns the squared gradient norms per group. One device synchronisation per batch."""
+        finite = torch.stack([p.isfinite().all() for p in params]).to(grad_sq)
+        checks = torch.cat([grad_sq, finite, (loss if loss is not None else torch.zeros(1)).reshape(1).to(grad_sq)])
+        values = checks.tolist()
+        n = len(GROUPS)
+        if not math.isfinite(values[-1]):
+            raise self._stop(f"the loss became {_non_finite(values[-1])}", None)
+        for g, p, sq in zip(GROUPS, params, values[:n], strict=True):
+            if not math.isfinite(sq) and not bool(p.grad.isfinite().all()):
+                raise self._stop(f"the gradient of the {g} became {_non_finite(sq)}", None)
+        for g, p, ok in zip(GROUPS, params, values[n : 2 * n], strict=True):
+            if not ok:
+                kind = "nan" if bool(p.isnan().any()) else "inf"
+                raise self._stop(f"the {g} became {kind} after an optimiser step", g)
+        return values[:n]
+
     def train_epoch(self, data: TrainingData) -> dict[str, float]:
-        """One pass over ``data`` in shuffled mini-batches; returns per-group gradient norms (RMS over batches)."""
+        """One pass over ``data`` in shuffled mini-batches; returns per-group gradient norms (RMS over batches).
+
+        Raises:
+            NumericalError: a batch's loss, a gradient or a parameter after a step is not finite.
+        """
         cfg, layer = self.config, self.layer
+        params = list(parameter_groups(layer))
         if cfg.method == "hybrid":
             with torch.no_grad():
                 layer.singletons.copy_(least_squares_singletons(layer, data, cfg.ridge))
             constrain_(layer)
+            if not bool(layer.singletons.isfinite().all()):
+                raise self._stop("the least-squares singletons became non-finite", "singletons")
         generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.state.global_epoch)
         order = torch.randperm(len(data), generator=generator).to(data.inputs.device)
-        grad_sq = dict.fromkeys(GROUPS, 0.0)
+        grad_sq = [0.0] * len(GROUPS)
         n_batches = 0
         for start in range(0, len(data), cfg.batch_size):
-            self._write_gradients(data.subset(order[start : start + cfg.batch_size]))
-            for g, p in zip(GROUPS, parameter_groups(layer), strict=True):
-                grad_sq[g] += float(p.grad.square().sum())
+            loss = self._write_gradients(data.subset(order[start : start + cfg.batch_size]))
+            batch_sq = torch.stack([p.grad.square().sum() for p in params])
             self.optimizer.step()
             constrain_(layer)
+            grad_sq = [a + b for a, b in zip(grad_sq, self._check_batch(loss, batch_sq, params), strict=True)]
             n_batches += 1
-        return {f"grad_norm/{g}": math.sqrt(v / max(n_batches, 1)) for g, v in grad_sq.items()}
+        return {f"grad_norm/{g}": math.sqrt(v / max(n_batches, 1)) for g, v in zip(GROUPS, grad_sq, strict=True)}
 
     def _adapt_step_size(self, train_loss: float) -> None:
         """Jang's rule on the training loss (manual and hybrid methods only)."""
@@ -263,15 +362,26 @@ class Trainer:
     def fit(self, train: TrainingData, val: TrainingData | None = None, epochs: int | None = None) -> TrainerState:
         """Train for ``epochs`` (default ``config.epochs``) more epochs, or until early stopping.
 
-        The layer ends with the parameters of the best validation epoch (of the last epoch without ``val``).
-        May be called again (e.g. after adding aggregated data): it continues from ``self.state``.
+        The layer ends with the parameters of the best validation epoch (of the last epoch without ``val``, or
+        with an empty one). May be called again (e.g. after adding aggregated data): it continues from
+        ``self.state``.
+
+        Raises:
+            NumericalError: a loss, gradient or parameter became non-finite; the layer and the optimiser are then
+                mid-epoch and should be discarded (a checkpoint of the last completed epoch is what to resume).
         """
         cfg, st = self.config, self.state
+        if len(train) == 0:
+            raise TrainingDataError("training data: no sample to fit")
+        val = val if val is not None and len(val) else None
         target_epochs = cfg.epochs if epochs is None else epochs
         while st.epoch < target_epochs and not st.stopped_early:
             grad_norms = self.train_epoch(train)
             train_loss, train_rmse = evaluate_loss(self.layer, train)
             val_loss, val_rmse = evaluate_loss(self.layer, val) if val is not None else (train_loss, train_rmse)
+            for name, value in (("training", train_loss), ("validation", val_loss)):
+                if not math.isfinite(value):
+                    raise self._stop(f"the {name} loss became {_non_finite(value)}", None)
             st.epoch += 1
             st.global_epoch += 1
             if cfg.step_adaptation and cfg.method != "autograd":
@@ -320,7 +430,14 @@ class Trainer:
             "trainer": st,
         }
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
+    def load_state_dict(self, state: dict[str, Any], optimizer: bool = True) -> None:
+        """Load what :meth:`state_dict` saved. ``optimizer=False`` keeps this trainer's fresh optimiser (built
+        from its own config, e.g. a smaller ``lr`` after a :class:`NumericalError`), with the saved step scale
+        of Jang's rule applied."""
         self.layer.load_state_dict(state["model"])
-        self.optimizer.load_state_dict(state["optimizer"])
         self.state = TrainerState(**state["trainer"])
+        if optimizer:
+            self.optimizer.load_state_dict(state["optimizer"])
+            return
+        for group in self.optimizer.param_groups:
+            group["lr"] = group["base_lr"] * self.state.step_scale

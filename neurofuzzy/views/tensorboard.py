@@ -38,6 +38,7 @@ import numpy as np
 import torch
 from matplotlib.figure import Figure
 from matplotlib.image import imread
+from tensorboard.compat.proto.event_pb2 import Event, SessionLog
 from torch.utils.tensorboard import summary
 from torch.utils.tensorboard.writer import FileWriter
 
@@ -191,6 +192,10 @@ class TensorBoardCallback(TrainingCallback):
         robot_config: the robot for those drives (default ``RobotConfig()``).
         figure_every: figures every this many epochs (and at the start); 0 turns epoch figures off.
         n_trajectories: how many validation scenarios to draw.
+        purge_step: for a resumed run, its first step (:attr:`neurofuzzy.learn.pipeline.TrainingRun.resumed_step`):
+            the new event file in the same ``log_dir`` starts with a session restart at this step, so TensorBoard
+            drops what the earlier files logged from this step on (the epochs replayed after the checkpoint) and
+            each step appears once, as ``SummaryWriter(purge_step=...)`` does.
     """
 
     def __init__(
@@ -200,6 +205,7 @@ class TensorBoardCallback(TrainingCallback):
         robot_config: RobotConfig | None = None,
         figure_every: int = 5,
         n_trajectories: int = 4,
+        purge_step: int | None = None,
     ) -> None:
         if figure_every < 0:
             raise ValueError(f"figure_every must be >= 0, got {figure_every}")
@@ -212,6 +218,10 @@ class TensorBoardCallback(TrainingCallback):
         self.writer = FileWriter(str(self.log_dir))
         self.described: set[str] = set()
         self.last_epoch = 0
+        if purge_step is not None:
+            self.last_epoch = purge_step - 1
+            self.writer.add_event(Event(step=purge_step, file_version="brain.Event:2"))
+            self.writer.add_event(Event(step=purge_step, session_log=SessionLog(status=SessionLog.START)))
 
     # --- the protocol ------------------------------------------------------------------------------------
 

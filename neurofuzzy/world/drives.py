@@ -600,19 +600,29 @@ def split_by_drive(
     validation_fraction: float = 0.2,
     seed: int = 0,
     config: RobotConfig = DEFAULT_CONFIG,
+    *,
+    allow_no_validation: bool = False,
 ) -> Split:
     """Split into training and validation by whole drives, seeded; no drive is in both.
 
     ``round(validation_fraction * D)`` drives (at least one when ``0 < fraction`` and ``D >= 2``, and never
     all of them) go to validation, chosen by a ``torch.Generator`` seeded with ``seed``.
+
+    Raises:
+        ValueError: no drive goes to validation (``fraction`` 0, or a single drive), unless
+            ``allow_no_validation``; then every drive is for training.
     """
     if not 0.0 <= validation_fraction < 1.0:
-        raise ValueError(f"validation_fraction must be in [0, 1), got {validation_fraction}")
+        raise ValueError(f"validation_fraction must be in [0, 1), got {validation_fraction:g}")
     if not isinstance(data, DemonstrationSet):
         data = load_demonstrations(data, config)
     n = data.n_drives
     n_val = round(validation_fraction * n)
     n_val = min(max(n_val, 1), n - 1) if validation_fraction > 0 and n >= 2 else 0
+    if n_val == 0 and not allow_no_validation:
+        why = f"only {n} drive" if n < 2 else f"validation fraction {validation_fraction:g}"
+        raise ValueError(f"no drive is left for validation ({why}); record more drives, or pass "
+                         "--allow-no-validation to train on all of them")  # fmt: skip
     perm = torch.randperm(n, generator=torch.Generator().manual_seed(seed)).tolist()
     validation, train = sorted(perm[:n_val]), sorted(perm[n_val:])
     return Split(data.subset(train), data.subset(validation))
