@@ -23,7 +23,7 @@ from pathlib import Path
 
 from neurofuzzy.fuzzy.controller_file import ControllerFileError
 from neurofuzzy.learn.config import RunConfig
-from neurofuzzy.learn.pipeline import OptionError, TrainingRun, TrainingStopped, refuse_unused, summary_table
+from neurofuzzy.learn.pipeline import OptionError, TrainingRun, TrainingStoppedError, refuse_unused, summary_table
 from neurofuzzy.learn.training import TrainingDataError
 from neurofuzzy.settings import ConfigError, add_arguments, find_setting, given_settings, replace_settings
 from neurofuzzy.views.progress import ProgressBar, progress_for
@@ -148,7 +148,7 @@ def _run(run: TrainingRun, progress: object, prog: str, fail: Callable[[str], in
         print(f"\ninterrupted: checkpoint in {out / 'checkpoint.pt'}; continue with "
               f"`{_command(prog)} --resume --out {out}`", file=sys.stderr)  # fmt: skip
         return 130
-    except TrainingStopped as e:
+    except TrainingStoppedError as e:
         logging.getLogger("neurofuzzy.train").error("error: %s", e, extra={"file_only": True})
         return fail(str(e))
     print()

@@ -86,7 +86,7 @@ class NoLearnableDataError(ValueError):
     """Data that gives the fit nothing to learn from, or no drive to validate on; the message names the data."""
 
 
-class TrainingStopped(RuntimeError):
+class TrainingStoppedError(RuntimeError):
     """The run stopped on a non-finite loss, gradient or parameter; the message (one line) says where, why and how
     to resume. The checkpoint of the last good epoch is kept and records the stop (:attr:`RunState.numerical_stop`),
     so ``--resume`` may then change the ``train`` settings."""
@@ -130,7 +130,7 @@ def _training_data(demos: DemonstrationSet, cfg: RunConfig) -> TrainingData:
     weights = near_obstacle_weights(inputs[:, 1], cfg.data.near_weight, cfg.data.near_distance)
     try:
         return TrainingData(inputs, targets, weights)
-    except TrainingDataError as e:  # name the drive file and row of the first bad sample
+    except TrainingDataError:  # name the drive file and row of the first bad sample
         bad = ~(torch.isfinite(inputs).all(1) & torch.isfinite(targets).all(1))
         if weights is not None:
             bad |= ~torch.isfinite(weights)
@@ -432,7 +432,7 @@ class TrainingRun:
         with atomic_path(self.out / CHECKPOINT) as tmp:
             torch.save(doc, tmp)
 
-    def _record_numerical_stop(self, error: NumericalError) -> TrainingStopped:
+    def _record_numerical_stop(self, error: NumericalError) -> TrainingStoppedError:
         """Mark the checkpoint on disk (the last completed epoch or phase; what is in memory is mid-epoch and is
         not saved) with the stop, and return the one-line error that says how to go on."""
         st, cfg = self.state, self.cfg
@@ -448,7 +448,7 @@ class TrainingRun:
         message = (f"epoch {error.epoch} of round {st.round}: {error.cause} ({blamed} too large?); the checkpoint "
                    f"of the last good epoch ({kept}) in {self.out} is kept: resume with --resume --out {self.out} "
                    f"{retry}")  # fmt: skip
-        return TrainingStopped(message)
+        return TrainingStoppedError(message)
 
     # --- pieces ------------------------------------------------------------------------------------------
 
@@ -611,7 +611,7 @@ class TrainingRun:
         result = phase.run(st.tuner, save)
         bad = [k for k, v in self.layer.state_dict().items() if not bool(torch.isfinite(v).all())]
         if bad:
-            raise TrainingStopped(f"tuning: the best candidate (generation {result.generation}) has non-finite "
+            raise TrainingStoppedError(f"tuning: the best candidate (generation {result.generation}) has non-finite "
                                   f"{', '.join(bad)}; nothing was written (the checkpoint in {self.out} is kept)")
         metrics = self._measured()
         st.tuned = {**metrics, "generation": result.generation, "generations": result.generations,
@@ -633,7 +633,7 @@ class TrainingRun:
         st = self.state
         bad = [k for k, v in st.best_parameters.items() if not bool(torch.isfinite(v).all())]
         if bad:  # the fit never keeps such an epoch; a last guard so that no controller.json of NaN is written
-            raise TrainingStopped(f"the kept controller's {', '.join(bad)} are not finite; nothing was written "
+            raise TrainingStoppedError(f"the kept controller's {', '.join(bad)} are not finite; nothing was written "
                                   f"(the checkpoint in {self.out} is kept)")  # fmt: skip
         self.layer.load_state_dict(st.best_parameters)
         best = st.tuned or st.rounds[st.best_round]
@@ -708,6 +708,7 @@ def summary_table(metrics: dict[str, Any]) -> str:
 
 
 __all__ = [
-    "CHECKPOINT", "CheckpointError", "NoLearnableDataError", "OptionError", "TrainingStopped", "RunConfig", "RunInputs", "RunState", "TrainingRun", "load_inputs",
-    "read_checkpoint", "refuse_unused", "resume_config", "saved_config", "summary_table",
+    "CHECKPOINT", "CheckpointError", "NoLearnableDataError", "OptionError", "RunConfig", "RunInputs", "RunState",
+    "TrainingRun", "TrainingStoppedError", "load_inputs", "read_checkpoint", "refuse_unused", "resume_config",
+    "saved_config", "summary_table",
 ]  # fmt: skip

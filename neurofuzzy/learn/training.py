@@ -92,7 +92,7 @@ class TrainingData(_Samples):
         """The parts one after another (each already checked)."""
         parts = list(parts)
         if any(p.weights is not None for p in parts):
-            ws = [p.weights if p.weights is not None else torch.ones(len(p), dtype=p.inputs.dtype, device=p.inputs.device) for p in parts]
+            ws = [p.weights if p.weights is not None else p.inputs.new_ones(len(p)) for p in parts]
             weights = torch.cat(ws)
         else:
             weights = None
