@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import numbers
 import typing
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import MISSING, dataclass, field
@@ -150,30 +151,41 @@ def find_setting(cls: type, *, path: str | None = None, owner: type | None = Non
 # --- checks --------------------------------------------------------------------------------------------------
 
 
+def _shown(value: Any) -> str:
+    """A value as a message shows it: numbers plainly (``0.9``, not ``np.float64(0.9)``), text quoted."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Number):
+        return repr(value)
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        return repr(float(value))
+    return str(value)
+
+
 def _problem(s: dataclasses.Field, kind: type, choices: tuple | None, value: Any) -> str | None:
     m = s.metadata
     if choices is not None:
-        return None if value in choices else f"must be one of {', '.join(map(repr, choices))}, got {value!r}"
+        return None if value in choices else f"must be one of {', '.join(map(repr, choices))}, got {_shown(value)}"
     if kind is bool:
-        return None if isinstance(value, bool) else f"must be true or false, got {value!r}"
+        return None if isinstance(value, bool) else f"must be true or false, got {_shown(value)}"
     if kind is int and (isinstance(value, bool) or not isinstance(value, int)):
-        return f"must be a whole number, got {value!r}"
+        return f"must be a whole number, got {_shown(value)}"
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            return f"must be a number, got {value!r}"
+            return f"must be a number, got {_shown(value)}"
         if not math.isfinite(value):
-            return f"must be a finite number, got {value!r}"
+            return f"must be a finite number, got {_shown(value)}"
     if kind is str and not isinstance(value, str):
-        return f"must be text, got {value!r}"
+        return f"must be text, got {_shown(value)}"
     if kind in (int, float):
         if m["minimum"] is not None and value < m["minimum"]:
-            return f"must be >= {m['minimum']:g}, got {value!r}"
+            return f"must be >= {m['minimum']:g}, got {_shown(value)}"
         if m["exclusive_minimum"] is not None and value <= m["exclusive_minimum"]:
-            return f"must be > {m['exclusive_minimum']:g}, got {value!r}"
+            return f"must be > {m['exclusive_minimum']:g}, got {_shown(value)}"
         if m["maximum"] is not None and value > m["maximum"]:
-            return f"must be <= {m['maximum']:g}, got {value!r}"
+            return f"must be <= {m['maximum']:g}, got {_shown(value)}"
         if m["exclusive_maximum"] is not None and value >= m["exclusive_maximum"]:
-            return f"must be < {m['exclusive_maximum']:g}, got {value!r}"
+            return f"must be < {m['exclusive_maximum']:g}, got {_shown(value)}"
     return m["check"](value) if m["check"] is not None else None
 
 
@@ -286,7 +298,7 @@ def format_value(value: Any) -> str:
         return "on" if value else "off"
     if value == "":
         return '""'
-    return str(value)
+    return _shown(value) if isinstance(value, numbers.Number) else str(value)
 
 
 def describe(s: Setting) -> str:

@@ -145,11 +145,13 @@ def _training_data(demos: DemonstrationSet, cfg: RunConfig) -> TrainingData:
 
 def _learnable(data: DemonstrationSet, summary: LoadSummary, cfg: RunConfig, split: Split) -> None:
     """Refuse data with no sample to fit, or no validation sample (unless ``--allow-no-validation``)."""
-    if len(split.train) == 0:
-        why = (f"the obstacle is never in view in its {summary.rows} rows" if summary.seen == 0
-               else f"every seen row was left out ({summary})")  # fmt: skip
-        raise NoLearnableDataError(f"{cfg.data.demos}: no learnable sample in the {split.train.n_drives} training "
-                                   f"drives: {why}")  # fmt: skip
+    if summary.samples == 0 or len(split.train) == 0:
+        part = summary if summary.samples == 0 else split.train.summary
+        which = "" if summary.samples == 0 else "training "
+        why = (f"the obstacle is never in view in their {part.rows} rows" if part.seen == 0
+               else f"every row where the obstacle is seen was left out ({part})")  # fmt: skip
+        raise NoLearnableDataError(f"{cfg.data.demos}: no learnable sample in the {part.drives} {which}drives: "
+                                   f"{why}")  # fmt: skip
     if len(split.validation) == 0 and not cfg.data.allow_no_validation:
         raise NoLearnableDataError(
             f"{cfg.data.demos}: the {split.validation.n_drives} validation drives hold no learnable sample (the "
@@ -207,10 +209,9 @@ def read_checkpoint(out: str | Path) -> dict[str, Any]:
         raise CheckpointError(f"{path}: the checkpoint is empty; it cannot be resumed (start a new run)")
     try:
         doc = torch.load(path, weights_only=True)
-    except Exception as e:  # torch raises RuntimeError, EOFError, pickle and zip errors for a damaged file
-        reason = str(e).strip().splitlines()[0][:120] if str(e).strip() else type(e).__name__
-        raise CheckpointError(f"{path}: cannot be read as a checkpoint (truncated or not a torch file: {reason}); "
-                              "it cannot be resumed (start a new run)") from None  # fmt: skip
+    except Exception:  # torch raises RuntimeError, EOFError, pickle and zip errors for a damaged file
+        raise CheckpointError(f"{path}: cannot be read as a checkpoint (truncated, or not a torch file); it cannot "
+                              "be resumed (start a new run)") from None  # fmt: skip
     missing = [k for k in ("run_config", "trainer", "run") if not isinstance(doc, dict) or k not in doc]
     if missing:
         raise CheckpointError(f"{path}: not the checkpoint of a training run (no {', '.join(missing)})")
@@ -442,11 +443,13 @@ class TrainingRun:
         with atomic_path(self.out / CHECKPOINT) as tmp:
             torch.save(doc, tmp)
         flags = [find_setting(RunConfig, path=f"train.{name}") for name in error.settings]
+        raised = [s for s in flags if _get(cfg, s.path) > s.default]  # the likeliest suspects: rates set higher
+        flags = raised or flags
         blamed = ", ".join(f"{s.flag} {format_value(_get(cfg, s.path))}" for s in flags)
         retry = " ".join(f"{s.flag} {_smaller(_get(cfg, s.path))}" for s in flags)
         kept = doc["trainer"]["trainer"]["global_epoch"]
-        message = (f"epoch {error.epoch} of round {st.round}: {error.cause} ({blamed} too large?); the checkpoint "
-                   f"of the last good epoch ({kept}) in {self.out} is kept: resume with --resume --out {self.out} "
+        message = (f"epoch {error.epoch} of round {st.round}: {error.cause} ({blamed} too large?); the last good "
+                   f"checkpoint (after {kept} epochs) in {self.out} is kept: resume with --resume --out {self.out} "
                    f"{retry}")  # fmt: skip
         return TrainingStoppedError(message)
 
@@ -551,7 +554,8 @@ class TrainingRun:
         ts = trainer.state
         best = next((h for h in ts.history if h["epoch"] == ts.best_epoch), None)
         why = "early stop" if ts.stopped_early else "epoch limit"
-        rmse = f", validation RMSE {best['rmse_deg/val']:.2f} deg" if best else ""
+        on = "validation" if len(self.inputs.val_demos) else "training"  # no validation drive: --allow-no-validation
+        rmse = f", {on} RMSE {best['rmse_deg/val']:.2f} deg" if best else ""
         kept = ts.best_epoch - (ts.global_epoch - ts.epoch)  # counted within this fit
         log.info("round %d: fit ended after %d epochs (%s); kept its epoch %d%s", st.round, ts.epoch, why, kept,
                  rmse)  # fmt: skip
