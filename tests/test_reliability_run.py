@@ -396,6 +396,27 @@ def test_a_read_only_out_is_refused(small_world, tmp_path, capsys):
         out.chmod(0o755)
 
 
+def test_an_unwritable_out_is_one_line_also_as_root(small_world, tmp_path, capsys, monkeypatch):
+    """What the kernel says for a read-only folder to a user (EACCES), simulated where the tests run as root."""
+    import neurofuzzy.learn.run_folder as run_folder
+
+    real_open = os.open
+
+    def refuse(path, *args, **kw):
+        if str(path).startswith(str(tmp_path / "ro")):
+            raise PermissionError(13, "Permission denied", str(path))
+        return real_open(path, *args, **kw)
+
+    monkeypatch.setattr(run_folder.os, "open", refuse)
+    out = tmp_path / "ro"
+    out.mkdir()
+    assert main(quick_args(small_world, out)) == 2
+    assert f"error: {out}: cannot write into this folder (Permission denied); choose another --out" in (
+        error_line(capsys)
+    )
+    assert os.listdir(out) == []
+
+
 # --- 5. TensorBoard after a resume -----------------------------------------------------------------------------
 
 
