@@ -20,6 +20,7 @@ import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from neurofuzzy.fuzzy.controller_file import build_controller, load_controller
+from neurofuzzy.learn.callbacks import TrainingCallback
 from neurofuzzy.learn.pipeline import TrainingRun, _training_data
 from neurofuzzy.learn.run_folder import RunFolderLock
 from neurofuzzy.learn.training import NumericalError, TrainConfig, Trainer, TrainingData, TrainingDataError
@@ -446,6 +447,27 @@ def test_a_resumed_run_continues_the_event_stream_with_each_step_once(small_worl
     for tag in ("loss/train", "rmse_deg/val", "grad_norm/centres"):
         assert [e.step for e in acc.Scalars(tag)] == [1, 2, 3], tag
     assert len(acc.Scalars("final/after/spl")) == 1
+
+
+def test_train_py_gives_a_resumed_run_its_purge_step(small_world, tmp_path, capsys, monkeypatch):
+    made = []
+
+    class Board(TrainingCallback):  # records how train.py makes the board; writes nothing
+        def __init__(self, log_dir, **kw):
+            made.append(kw)
+
+        def add_scalar(self, *args):
+            pass
+
+    monkeypatch.setattr("neurofuzzy.views.tensorboard.TensorBoardCallback", Board)
+    out = tmp_path / "run"
+    with pytest.raises(KeyboardInterrupt):
+        TrainingRun.from_config(small_config(small_world, out), [InterruptAt(2)]).run()
+    assert main(["--resume", "--out", str(out), "--threads", "1", "--tensorboard"]) == 0
+    capsys.readouterr()
+    assert made[0]["purge_step"] == 2 and made[0]["scenarios"] is not None
+    assert main([*quick_args(small_world, tmp_path / "new"), "--tensorboard"]) == 0
+    assert made[1]["purge_step"] is None
 
 
 def test_without_the_purge_the_replayed_epoch_would_appear_twice(tmp_path):

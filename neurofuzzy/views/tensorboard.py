@@ -219,7 +219,6 @@ class TensorBoardCallback(TrainingCallback):
         self.described: set[str] = set()
         self.last_epoch = 0
         if purge_step is not None:
-            self.last_epoch = purge_step - 1
             self.writer.add_event(Event(step=purge_step, file_version="brain.Event:2"))
             self.writer.add_event(Event(step=purge_step, session_log=SessionLog(status=SessionLog.START)))
 
