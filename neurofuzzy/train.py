@@ -7,7 +7,9 @@
 (``python train.py`` in the repository and ``python -m neurofuzzy.train`` are the same command.)
 Writes into the run directory: checkpoint.pt, controller.json (the tuned controller, the format of
 data/paper_controller.json), rules.md, rules.csv, controller.fis, controller.fll, metrics.json, config.json,
-train.log and TensorBoard event files. Every option below is a setting of neurofuzzy.learn.config.RunConfig.
+train.log and TensorBoard event files, and .lock (a run holds it while it uses the folder: a second run there
+is refused). Every option below is a setting of neurofuzzy.learn.config.RunConfig.
+Errors in the input, the options or the run folder, and a stop on a non-finite number, are one line; exit code 2.
 """
 
 from __future__ import annotations
@@ -45,7 +47,8 @@ def build_parser(prog: str | None = None) -> tuple[argparse.ArgumentParser, dict
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --out from its checkpoint, with its saved settings; an option "
                         "given again that would change the result is refused (--epochs, --aggregate may "
-                        "grow)")  # fmt: skip
+                        "grow; after a stop on a non-finite number the train settings, e.g. --lr, may "
+                        "change)")  # fmt: skip
     by_dest = add_arguments(parser, RunConfig)
     return parser, by_dest
 

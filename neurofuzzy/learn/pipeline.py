@@ -22,6 +22,18 @@ phase         what happens
 
 Randomness is seeded per epoch (shuffling) and per split, never drawn from a global generator, which is what
 makes resuming exact.
+
+A run owns its folder: :meth:`TrainingRun.from_config` and :meth:`TrainingRun.resume` take its exclusive lock
+(:class:`~neurofuzzy.learn.run_folder.RunFolderLock`; a second run on the same folder is refused, naming the
+process) and remove the temporaries a killed write left; a new run refuses a folder holding another run's outputs.
+Data with no sample to fit, or with no validation drive (unless ``data.allow_no_validation``), is refused before
+anything is written.
+
+A non-finite loss, gradient or parameter stops the fit (:class:`~neurofuzzy.learn.training.NumericalError`): the
+checkpoint of the last completed epoch is kept and records the stop (``RunState.numerical_stop``), the run raises
+:class:`TrainingStoppedError` (one line: where, why, which option to lower), and a ``--resume`` may then change the
+``train`` settings, which are otherwise fixed; the optimiser then starts afresh at them. No controller.json of
+non-finite numbers is ever written.
 """
 
 from __future__ import annotations
