@@ -309,6 +309,19 @@ def test_data_with_no_learnable_sample_is_refused_naming_the_folder(small_world,
     assert not out.exists()
 
 
+def test_validation_drives_without_a_sample_are_refused_unless_allowed(small_world, tmp_path, capsys):
+    data = drives_with_the_obstacle_out_of_view(small_world, tmp_path / "mixed")
+    for path in sorted((small_world / "demos").glob("*.csv"))[3:]:
+        (data / path.name).write_bytes(path.read_bytes())  # 3 drives without a sample, 3 with
+    loaded = load_demonstrations(data)
+    seed = next(s for s in range(50) if split_by_drive(loaded, 0.2, s).validation.summary.samples == 0)
+    out = tmp_path / "run"
+    assert main(quick_args(small_world, out, "--seed", str(seed), data=data)) == 2
+    line = error_line(capsys)
+    assert f"error: {data}: the validation drive holds no learnable sample (1 drives," in line
+    assert "--allow-no-validation" in line and not out.exists()
+
+
 def test_a_single_drive_is_refused_unless_no_validation_is_allowed(small_world, tmp_path, capsys):
     one = tmp_path / "one"
     one.mkdir()

@@ -155,7 +155,7 @@ def _training_data(demos: DemonstrationSet, cfg: RunConfig) -> TrainingData:
                                 "finite") from None  # fmt: skip
 
 
-def _learnable(data: DemonstrationSet, summary: LoadSummary, cfg: RunConfig, split: Split) -> None:
+def _learnable(summary: LoadSummary, cfg: RunConfig, split: Split) -> None:
     """Refuse data with no sample to fit, or no validation sample (unless ``--allow-no-validation``)."""
     if summary.samples == 0 or len(split.train) == 0:
         part = summary if summary.samples == 0 else split.train.summary
@@ -165,9 +165,11 @@ def _learnable(data: DemonstrationSet, summary: LoadSummary, cfg: RunConfig, spl
         raise NoLearnableDataError(f"{cfg.data.demos}: no learnable sample in the {part.drives} {which}drives: "
                                    f"{why}")  # fmt: skip
     if len(split.validation) == 0 and not cfg.data.allow_no_validation:
+        n = split.validation.n_drives
+        drives = "validation drive holds" if n == 1 else f"{n} validation drives hold"
         raise NoLearnableDataError(
-            f"{cfg.data.demos}: the {split.validation.n_drives} validation drives hold no learnable sample (the "
-            "obstacle is never in view); add drives, change --seed, or pass --allow-no-validation"
+            f"{cfg.data.demos}: the {drives} no learnable sample "
+            f"({split.validation.summary}); add drives, change --seed, or pass --allow-no-validation"
         )
 
 
@@ -189,7 +191,7 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
                                allow_no_validation=cfg.data.allow_no_validation)  # fmt: skip
     except ValueError as e:
         raise NoLearnableDataError(f"{cfg.data.demos}: {e}") from None
-    _learnable(data, data.summary, cfg, split)
+    _learnable(data.summary, cfg, split)
     aggregation = Scenarios.concat([split.train.scenarios(), load_suites(_paths(cfg.aggregation.scenarios))])
     return RunInputs(
         data_summary=data.summary,
