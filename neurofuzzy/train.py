@@ -128,6 +128,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(run: TrainingRun, progress: object, prog: str, fail: Callable[[str], int]) -> int:
     out = run.out
+    board = None
     if run.cfg.tensorboard:
         from neurofuzzy.views.tensorboard import TensorBoardCallback
         from neurofuzzy.views.tuning_board import TuningTensorBoard
@@ -155,6 +156,9 @@ def _run(run: TrainingRun, progress: object, prog: str, fail: Callable[[str], in
     except TrainingStoppedError as e:
         logging.getLogger("neurofuzzy.train").error("error: %s", e, extra={"file_only": True})
         return fail(str(e))
+    finally:  # what was logged up to a stop is on disk (closing again after a finished run does nothing)
+        if board is not None:
+            board.close()
     print()
     print(summary_table(metrics))
     print(f"\nbest round {metrics['best_round']}; {metrics['elapsed_s']:.0f} s; wrote {out}{os.sep}controller.json")

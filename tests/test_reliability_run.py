@@ -460,6 +460,7 @@ def test_a_resumed_run_continues_the_event_stream_with_each_step_once(small_worl
     for tag in ("loss/train", "rmse_deg/val", "grad_norm/centres"):
         assert [e.step for e in acc.Scalars(tag)] == [1, 2, 3], tag
     assert len(acc.Scalars("final/after/spl")) == 1
+    resumed.callbacks[0].close()  # closed by on_train_end already: closing again does nothing
 
 
 def test_train_py_gives_a_resumed_run_its_purge_step(small_world, tmp_path, capsys, monkeypatch):
@@ -472,13 +473,16 @@ def test_train_py_gives_a_resumed_run_its_purge_step(small_world, tmp_path, caps
         def add_scalar(self, *args):
             pass
 
+        def close(self):
+            made[-1]["closed"] = True
+
     monkeypatch.setattr("neurofuzzy.views.tensorboard.TensorBoardCallback", Board)
     out = tmp_path / "run"
     with pytest.raises(KeyboardInterrupt):
         TrainingRun.from_config(small_config(small_world, out), [InterruptAt(2)]).run()
     assert main(["--resume", "--out", str(out), "--threads", "1", "--tensorboard"]) == 0
     capsys.readouterr()
-    assert made[0]["purge_step"] == 2 and made[0]["scenarios"] is not None
+    assert made[0]["purge_step"] == 2 and made[0]["scenarios"] is not None and made[0]["closed"]
     assert main([*quick_args(small_world, tmp_path / "new"), "--tensorboard"]) == 0
     assert made[1]["purge_step"] is None
 

@@ -218,6 +218,7 @@ class TensorBoardCallback(TrainingCallback):
         self.writer = FileWriter(str(self.log_dir))
         self.described: set[str] = set()
         self.last_epoch = 0
+        self.closed = False
         if purge_step is not None:
             self.writer.add_event(Event(step=purge_step, file_version="brain.Event:2"))
             self.writer.add_event(Event(step=purge_step, session_log=SessionLog(status=SessionLog.START)))
@@ -288,8 +289,12 @@ class TensorBoardCallback(TrainingCallback):
         self.add(tag, summary.image(tag, image, dataformats="CHW"), step)
 
     def close(self) -> None:
+        """Flush and close the event file; closing again does nothing (train.py closes after a stopped run)."""
+        if self.closed:
+            return
         self.writer.flush()
         self.writer.close()
+        self.closed = True
 
     def rule_table(self, layer: FuzzyLayer) -> str:
         """The tuned rule table (Markdown, see :func:`rule_table_markdown`)."""
