@@ -7,7 +7,7 @@ import sys
 import pytest
 
 from neurofuzzy.atomic import atomic_path
-from neurofuzzy.learn.run_folder import RunFolderBusyError, RunFolderLock, remove_stale_temporaries
+from neurofuzzy.learn.run_folder import RunFolderBusyError, RunFolderLock, refuse_busy, remove_stale_temporaries
 
 HOLD = (
     "import sys, time; from neurofuzzy.learn.run_folder import RunFolderLock; "
@@ -54,3 +54,31 @@ def test_stale_temporaries_are_removed_and_nothing_else(tmp_path):
     removed = remove_stale_temporaries(tmp_path)
     assert sorted(p.name for p in removed) == sorted(names)
     assert all(p.exists() for p in keep)
+
+
+def test_the_busy_probe_sees_a_holder_and_creates_nothing(tmp_path):
+    refuse_busy(tmp_path / "missing")
+    assert not (tmp_path / "missing").exists()
+    proc = _holder(tmp_path)
+    try:
+        with pytest.raises(RunFolderBusyError, match=rf"pid {proc.pid}"):
+            refuse_busy(tmp_path)
+    finally:
+        proc.kill()
+        proc.wait()
+    refuse_busy(tmp_path)  # the dead holder's lock is gone
+
+
+def test_release_removes_only_a_folder_it_created_and_left_empty(tmp_path):
+    lock = RunFolderLock(tmp_path / "new").acquire()
+    lock.release(remove_if_unused=True)
+    assert not (tmp_path / "new").exists()
+
+    lock = RunFolderLock(tmp_path / "used").acquire()
+    (tmp_path / "used" / "train.log").write_text("x")
+    lock.release(remove_if_unused=True)
+    assert sorted(p.name for p in (tmp_path / "used").iterdir()) == [".lock", "train.log"]
+
+    lock = RunFolderLock(tmp_path).acquire()  # existed before: kept
+    lock.release(remove_if_unused=True)
+    assert tmp_path.is_dir()
