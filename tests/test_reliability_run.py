@@ -362,6 +362,8 @@ def fake_checkpoint(path, kind):
         path.write_text("hello\n")
     elif kind == "not ours":
         torch.save({"model": torch.ones(3)}, path)
+    elif kind == "lr inf":  # what a version that accepted --lr inf saved
+        torch.save({"run_config": {"train": {"lr": math.inf}}, "trainer": {}, "run": {}}, path)
     else:  # truncated: the first half of a real torch file
         torch.save({"run_config": {}, "trainer": {"model": torch.ones(1000)}, "run": {}}, path)
         path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
@@ -374,6 +376,8 @@ def fake_checkpoint(path, kind):
         ("truncated", "checkpoint.pt: cannot be read as a checkpoint (truncated, or not a torch file)"),
         ("junk", "checkpoint.pt: cannot be read as a checkpoint (truncated, or not a torch file)"),
         ("not ours", "checkpoint.pt: not the checkpoint of a training run (no run_config, trainer, run)"),
+        ("lr inf", "checkpoint.pt: its saved settings are not valid (checkpoint run_config.train.lr: must be a "
+                   "finite number, got inf); it cannot be resumed"),
     ],
 )
 def test_resume_on_a_damaged_or_foreign_checkpoint_is_one_line(tmp_path, capsys, kind, message):

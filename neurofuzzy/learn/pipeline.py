@@ -65,6 +65,7 @@ from neurofuzzy.learn.run_folder import (
 from neurofuzzy.learn.training import NumericalError, Trainer, TrainingData, TrainingDataError, evaluate_loss
 from neurofuzzy.learn.tuning_phase import TuningPhase
 from neurofuzzy.settings import (
+    ConfigError,
     find_setting,
     format_value,
     from_dict,
@@ -399,7 +400,12 @@ class TrainingRun:
         try:
             checkpoint = read_checkpoint(out)
             state = RunState(**checkpoint["run"])
-            cfg, changes = resume_config(saved_config(checkpoint), {**(given or {}), "out": str(out)}, state)
+            try:
+                saved = saved_config(checkpoint)
+            except ConfigError as e:  # a value refused since (e.g. --lr inf by a version that took it)
+                raise CheckpointError(f"{Path(out) / CHECKPOINT}: its saved settings are not valid ({e}); it "
+                                      "cannot be resumed (start a new run)") from None  # fmt: skip
+            cfg, changes = resume_config(saved, {**(given or {}), "out": str(out)}, state)
             removed = remove_stale_temporaries(out)
             run = cls(cfg, load_inputs(cfg), callbacks, checkpoint, changes, lock=lock)
         except BaseException:
