@@ -168,7 +168,7 @@ def tune(task: Task, epochs: list[int], lrs: list[float]) -> tuple[dict[str, flo
     lines = [
         f"mean validation RMSE (deg) at epochs {epochs}, fit on rows 0-{TRAIN_ROWS - VAL_ROWS - 1}, "
         f"scored on rows {TRAIN_ROWS - VAL_ROWS}-{TRAIN_ROWS - 1}",
-        "| lr | hybrid (train.py) | hybrid + LS after the step | autograd |",
+        "| lr | hybrid (train.py) | autograd |",
         "|---|---|---|---|",
     ]
     candidates = {

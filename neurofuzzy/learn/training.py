@@ -138,8 +138,8 @@ class TrainConfig:
 
     method: Method = setting(
         "autograd", "gradient source: autograd (loss.backward(), any --optimizer), manual (eq. 14-17: plain SGD "
-        "with rates --gamma-a/b/c), hybrid (Jang: singletons by least squares each epoch, then --optimizer on "
-        "centres and widths)",
+        "with rates --gamma-a/b/c), hybrid (Jang: every epoch, singletons by least squares, --optimizer on "
+        "centres and widths, singletons again)",
     )  # fmt: skip
     epochs: int = setting(15, "epochs per fit (per aggregation round), before early stopping", "epochs",
                           minimum=1, on_resume="extend")  # fmt: skip
