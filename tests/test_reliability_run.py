@@ -78,7 +78,7 @@ def test_lr_overflow_stops_in_one_line_and_the_checkpoint_resumes_with_a_smaller
     assert main(quick_args(small_world, out, "--lr", "1e300")) == 2
     line = error_line(capsys)
     assert "error: epoch 1 of round 0: the loss became inf (--lr 1e+300 too large?)" in line
-    assert f"resume with --resume --out {out} --lr 1e+299" in line
+    assert f"resume with --resume --out {out} --lr 0.1" in line  # the default: a tenth of 1e300 is no advice
     assert sorted(p.name for p in out.iterdir()) == [".lock", "checkpoint.pt", "config.json", "train.log"]
     assert strict_json(out / "config.json")["train"]["lr"] == 1e300
     ckpt = torch.load(out / "checkpoint.pt", weights_only=True)

@@ -466,7 +466,7 @@ class TrainingRun:
         raised = [s for s in flags if _get(cfg, s.path) > s.default]  # the likeliest suspects: rates set higher
         flags = raised or flags
         blamed = ", ".join(f"{s.flag} {format_value(_get(cfg, s.path))}" for s in flags)
-        retry = " ".join(f"{s.flag} {_smaller(_get(cfg, s.path))}" for s in flags)
+        retry = " ".join(f"{s.flag} {_smaller(_get(cfg, s.path), s.default)}" for s in flags)
         kept = doc["trainer"]["trainer"]["global_epoch"]
         message = (f"epoch {error.epoch} of round {st.round}: {error.cause} ({blamed} too large?); the last good "
                    f"checkpoint (after {kept} epochs) in {self.out} is kept: resume with --resume --out {self.out} "
@@ -692,9 +692,11 @@ class TrainingRun:
         return [str(p.name) for p in export_all(self.layer, self.out).values()]
 
 
-def _smaller(value: float) -> str:
-    """A tenth of a step size, as an example of a smaller one."""
-    return f"{value / 10:g}" if value > 0 else "X"
+def _smaller(value: float, default: float) -> str:
+    """An example of a smaller step size: the default where the value is far above it, else a tenth."""
+    if not value > 0:
+        return "X"
+    return f"{default:g}" if 0 < default < value / 10 else f"{value / 10:g}"
 
 
 def _is_number(v: Any) -> bool:
