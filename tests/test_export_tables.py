@@ -119,3 +119,14 @@ def test_command_line_keeps_a_float32_controller_shared(tmp_path):
     text = (tmp_path / "out" / "controller.fis").read_text()
     assert "NumMFs=21" not in text and "MF1='LL':'gaussmf',[12.739999771118164 -90.0]" in text
     assert (tmp_path / "out" / "rules.csv").read_text() == PAPER_CSV
+
+
+def test_command_line_output_through_a_file_is_one_line(tmp_path, capsys):
+    blocker = tmp_path / "afile"
+    blocker.write_text("keep me")
+    for args in (["--to", blocker], ["--to", blocker / "sub"], ["--onnx", blocker / "x.onnx"]):
+        assert run_cli(PAPER_CONTROLLER_PATH, *args) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "python -m neurofuzzy.export: error:" in err
+        assert "a file is in the way of the output folder" in err and "Traceback" not in err
+    assert blocker.read_text() == "keep me"

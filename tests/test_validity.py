@@ -130,7 +130,8 @@ def test_python_dash_m_export_of_a_degenerate_controller_exits_2_and_writes_noth
     args = [tmp_path / "bad.json", "--to", tmp_path / "out", "--onnx", tmp_path / "c.onnx"]
     assert export_main([str(a) for a in args]) == 2
     err = capsys.readouterr().err.strip()
-    assert "\n" not in err and err.startswith(f"error: {tmp_path / 'bad.json'}: (numbers): a degenerate controller")
+    expected = f"python -m neurofuzzy.export: error: {tmp_path / 'bad.json'}: (numbers): a degenerate controller"
+    assert "\n" not in err and err.startswith(expected)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.json", "good.json"]
 
 

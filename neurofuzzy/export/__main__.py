@@ -53,10 +53,15 @@ def main(argv: list[str] | None = None) -> int:
         if args.onnx is not None:
             written["onnx"] = to_onnx(layer, args.onnx)
     except (ControllerFileError, FisFormatError) as exc:
-        print(f"error: {exc}", file=sys.stderr)  # these name the file and the entry already
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)  # these name the file and the entry already
         return 2
     except ValueError as exc:
-        print(f"error: {args.controller}: {exc}", file=sys.stderr)
+        print(f"{parser.prog}: error: {args.controller}: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output that cannot be written: --to a file, a read-only folder, a full disk
+        blocked = isinstance(exc, FileExistsError | NotADirectoryError)
+        why = "a file is in the way of the output folder" if blocked else exc.strerror or str(exc)
+        print(f"{parser.prog}: error: {exc.filename or args.to}: {why}", file=sys.stderr)
         return 2
     for path in written.values():
         print(path)
