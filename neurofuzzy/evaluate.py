@@ -31,8 +31,10 @@ from typing import NoReturn
 
 import torch
 
+from neurofuzzy.export.fis import FisFormatError, read_fis
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, load_controller, paper_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report, report_markdown
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 from neurofuzzy.safe_paths import confined_path, output_file_problem, output_folder_problem, unique_file_names
 from neurofuzzy.settings import ConfigError, add_arguments, find_setting, given_settings, replace_settings, section
 from neurofuzzy.shipped import SHIPPED, resolve_path
@@ -69,7 +71,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.set_defaults(robot_settings=add_arguments(ap, EvaluateConfig))
     ap.add_argument("--controller", action="append", default=[], metavar="FILE",
-                    help="controller file (repeatable), or 'expert' for the scripted expert "
+                    help="controller file (.json, or a .fis with 2 inputs and 1 output; repeatable), or 'expert' for "
+                    "the scripted expert "
                     "(default: the paper's untrained table)")  # fmt: skip
     ap.add_argument("--per-scenario", metavar="OUT", help="write one CSV row per scenario here (atomically)")
     ap.add_argument("--scenarios", default=SCENARIOS, metavar="FILE", help="scenario CSV (default: %(default)s)")
@@ -84,7 +87,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: What a bad input raises while it is read: each is reported in one line with exit code 2.
-INPUT_ERRORS = (ScenarioFileError, ControllerFileError, DriveFileError, OSError, UnicodeDecodeError)
+INPUT_ERRORS = (ScenarioFileError, ControllerFileError, FisFormatError, DriveFileError, OSError, UnicodeDecodeError)
+
+
+def load_robot_controller(path: Path) -> FuzzyLayer:
+    """A controller file: our JSON, or a ``.fis`` (e.g. edited in MATLAB / Octave) with the robot's two inputs
+    (theta_obs deg, d_obs units) and one output (theta_rep deg).
+
+    Raises:
+        ControllerFileError, FisFormatError: the file cannot be read, or the ``.fis`` is not a robot controller.
+    """
+    if path.suffix.lower() != ".fis":
+        return load_controller(path, dtype=DTYPE)
+    layer = read_fis(path, dtype=DTYPE)
+    if (layer.n_inputs, layer.n_outputs) != (2, 1):
+        raise FisFormatError(path, None, f"a robot controller has 2 inputs (theta_obs deg, d_obs units) and 1 output "
+                             f"(theta_rep deg); this file has {layer.n_inputs} and {layer.n_outputs}")  # fmt: skip
+    return layer
 
 
 def _input_error(error: Exception) -> str:
@@ -159,7 +178,7 @@ def evaluate(argv: Sequence[str] | None = None) -> list[dict]:
                 fail(f"--controller: {p}: {why}")  # stat before open: a FIFO would block the reader forever
             try:
                 controllers[str(p)] = (
-                    ScriptedExpert(config) if p == "expert" else load_controller(resolve_path(p), dtype=DTYPE)
+                    ScriptedExpert(config) if p == "expert" else load_robot_controller(resolve_path(p))
                 )
             except UnicodeDecodeError as e:
                 fail(f"{p}: {_input_error(e)}")

@@ -3,10 +3,14 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 
 from neurofuzzy.evaluate import evaluate
+from neurofuzzy.export import export_all
+from neurofuzzy.export.generic_fis import write_layer_fis
 from neurofuzzy.fuzzy.controller_file import paper_controller, save_controller
+from neurofuzzy.fuzzy.grid import grid_layer
 from neurofuzzy.world.evaluation import evaluate_controller, format_table, run_controller
 from neurofuzzy.world.metrics import METRIC_KEYS
 from neurofuzzy.world.scenarios import canonical_scenario, generate_scenarios, save_scenarios
@@ -117,3 +121,29 @@ def test_cli_takes_the_robot_options_of_train(tmp_path):
     proc = subprocess.run([sys.executable, "evaluate.py", "--robot-radius", "-1"], cwd=ROOT, capture_output=True,
                           text=True)  # fmt: skip
     assert proc.returncode == 2 and "--robot-radius: must be >= 0, got -1.0" in proc.stderr
+
+
+def test_a_fis_controller_drives_as_its_json(tmp_path):
+    """A tuned controller exported to .fis (e.g. to edit in MATLAB) evaluates back to the same metrics."""
+    suite = tmp_path / "suite.csv"
+    save_scenarios(generate_scenarios(6, seed=3), suite)
+    layer = paper_controller(dtype=torch.float64)
+    with torch.no_grad():
+        layer.singletons[4] += 20.0  # a tuned rule, so the .fis is per-rule and not Table 1 itself
+        layer.centres[2, 0] -= 7.0
+    save_controller(layer, tmp_path / "c.json")
+    export_all(layer, tmp_path / "x")
+    rows = evaluate(["--controller", str(tmp_path / "c.json"), "--controller", str(tmp_path / "x" / "controller.fis"),
+                     "--scenarios", str(suite)])  # fmt: skip
+    for key in METRIC_KEYS:
+        assert rows[0][key] == pytest.approx(rows[1][key], rel=1e-9, abs=1e-9), key
+
+
+def test_a_fis_that_is_not_a_robot_controller_is_one_line(tmp_path, capsys):
+    write_layer_fis(grid_layer([0, 0, 0], [1, 1, 1], 2, dtype=torch.float64), tmp_path / "three.fis")
+    canonical = str(ROOT / "data" / "scenarios" / "canonical.csv")
+    with pytest.raises(SystemExit) as stop:
+        evaluate(["--controller", str(tmp_path / "three.fis"), "--scenarios", canonical])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and err.count("\n") == 1
+    assert "three.fis" in err and "a robot controller has 2 inputs" in err and "this file has 3 and 1" in err
