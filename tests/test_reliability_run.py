@@ -512,3 +512,28 @@ def test_a_run_holds_its_folders_lock_until_closed(small_world, tmp_path):
     first.close()
     assert not first.lock and RunFolderLock(out).acquire().held
 
+
+
+def test_a_folder_left_by_a_run_stopped_before_its_first_checkpoint_is_taken_over(small_world, tmp_path, capsys):
+    """Ctrl-C in a run's first seconds leaves config.json, train.log and TensorBoard events but no checkpoint:
+    nothing to resume and no result to lose, so the same command typed again runs (its log continued, its events
+    superseded), where a folder with results is refused (above)."""
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "config.json").write_text("{}")
+    (out / "train.log").write_text("12:00:00 the stopped run's line\n")
+    stale = TensorBoardCallback(out / "tensorboard", figure_every=0)
+    stale.add_scalar("loss/train", 123.0, 1)
+    stale.close()
+    time.sleep(1.1)  # event file names carry the second they were made
+    assert main([*quick_args(small_world, out), "--tensorboard"]) == 0
+    capsys.readouterr()
+    log = (out / "train.log").read_text()
+    assert log.startswith("12:00:00 the stopped run's line\n")
+    taken = f"taking over {out}: a run stopped before its first checkpoint left config.json, train.log, tensorboard"
+    assert taken in log
+    assert (out / "controller.json").is_file() and json.loads((out / "config.json").read_text())["out"] == str(out)
+    acc = EventAccumulator(str(out / "tensorboard"), size_guidance={"scalars": 0})
+    acc.Reload()
+    assert [e.step for e in acc.Scalars("loss/train")] == [1]  # the stopped run's step 1 is superseded
+    assert acc.Scalars("loss/train")[0].value != 123.0

@@ -339,6 +339,7 @@ class TrainingRun:
         self.out = Path(cfg.out)
         self.lock = lock
         self.removed_temporaries: list[Path] = []  # left by a killed write, removed when the lock was taken
+        self.taken_over: list[str] = []  # start files of a run stopped before its first checkpoint
         self.callbacks = list(callbacks)
         self.expert = ScriptedExpert(cfg.robot, margin=cfg.aggregation.expert_margin)
         self.layer = inputs.start
@@ -372,13 +373,13 @@ class TrainingRun:
         inputs = load_inputs(cfg)  # reads everything before the folder is touched
         lock = RunFolderLock(out).acquire()
         try:
-            refuse_other_outputs(out)  # again, now that no other run can write there
+            taken_over = refuse_other_outputs(out)  # again, now that no other run can write there
             removed = remove_stale_temporaries(out)
             run = cls(cfg, inputs, callbacks, lock=lock)
         except BaseException:
             lock.release(remove_if_unused=True)
             raise
-        run.removed_temporaries = removed
+        run.removed_temporaries, run.taken_over = removed, taken_over
         return run
 
     @classmethod
@@ -423,10 +424,11 @@ class TrainingRun:
     @property
     def resumed_step(self) -> int | None:
         """For a resumed run, the first TensorBoard step it may log again (events at this step and later in the
-        folder's earlier event files are to be dropped: they were logged after the checkpoint was written); None
-        for a new run. Epochs are steps; in the tuning phase, generations are too."""
+        folder's earlier event files are to be dropped: they were logged after the checkpoint was written); 0 for a
+        new run in a folder it took over (every earlier event is superseded), None for any other new run. Epochs
+        are steps; in the tuning phase, generations are too."""
         if not self.state.before:
-            return None
+            return 0 if self.taken_over else None  # a taken-over folder's events are all superseded
         step = self.trainer.state.global_epoch
         if self.state.phase == "tune" and self.state.tuner is not None:
             step = max(step, int(self.state.tuner.get("state", {}).get("generation", 0)))
@@ -524,6 +526,9 @@ class TrainingRun:
         if self.removed_temporaries:
             log.info("removed %d temporary files left by an interrupted write: %s", len(self.removed_temporaries),
                      ", ".join(p.name for p in self.removed_temporaries))  # fmt: skip
+        if self.taken_over:
+            log.info("taking over %s: a run stopped before its first checkpoint left %s; its train.log is continued, "
+                     "its TensorBoard events are superseded", self.out, ", ".join(self.taken_over))  # fmt: skip
         if self.state.before:
             self._log_resume()
         else:

@@ -27,6 +27,11 @@ RUN_OUTPUTS = (
     "controller.fll", "train.log", "tensorboard",
 )  # fmt: skip
 
+#: What a run writes before its first checkpoint. A folder holding nothing else was left by a run stopped in its
+#: first seconds: it has no result to lose and nothing to resume, so a new run takes it over (continuing its
+#: train.log and superseding its TensorBoard events) rather than refusing the same command typed again.
+RUN_START_FILES = ("config.json", "train.log", "tensorboard")
+
 
 class RunFolderError(ValueError):
     """A run folder that cannot be used: not a folder, not writable, or holding another run's outputs."""
@@ -64,18 +69,20 @@ def refuse_busy(folder: str | os.PathLike) -> None:
         os.close(fd)  # closing drops the probe's shared lock
 
 
-def refuse_other_outputs(folder: str | os.PathLike) -> None:
+def refuse_other_outputs(folder: str | os.PathLike) -> list[str]:
     """Refuse to start a new run in a folder that holds a run's outputs: a checkpoint (``FileExistsError``:
-    resume it), or outputs without one (:class:`RunFolderError`)."""
+    resume it), or results without one (:class:`RunFolderError`). Returns the :data:`RUN_START_FILES` found
+    when there is nothing more (the new run takes them over)."""
     folder = Path(folder)
     if (folder / "checkpoint.pt").exists():
         raise FileExistsError(f"{folder} already holds a run; pass --resume to continue it or choose --out")
     found = [name for name in RUN_OUTPUTS if (folder / name).exists()]
-    if found:
+    if any(name not in RUN_START_FILES for name in found):
         raise RunFolderError(
             f"{folder} holds another run's outputs ({', '.join(found)}) but no checkpoint to resume; choose another "
             "--out (or remove them)"
         )
+    return found
 
 
 class RunFolderLock:
