@@ -16,6 +16,7 @@ is a ``BaseEstimator`` / ``RegressorMixin`` and validates its inputs with scikit
 from __future__ import annotations
 
 import inspect
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from neurofuzzy.devices import device_problem
 from neurofuzzy.fuzzy.grid import grid_layer, to_raw_units_
 from neurofuzzy.fuzzy.memberships import check_membership
 from neurofuzzy.fuzzy.variables import attach_variables
@@ -182,6 +184,10 @@ class ANFISRegressor(RegressorMixin, BaseEstimator):
             raise ValueError(f"epochs must be an int >= 0, got {self.epochs!r}")
         if not 0.0 <= self.validation_fraction < 1.0:
             raise ValueError(f"validation_fraction must lie in [0, 1), got {self.validation_fraction!r}")
+        if not (isinstance(self.lr, int | float | np.floating) and math.isfinite(self.lr) and self.lr > 0):
+            raise ValueError(f"lr must be a finite number > 0, got {self.lr!r}")
+        if self.device is not None and (problem := device_problem(str(self.device))) is not None:
+            raise ValueError(f"device: {problem}")
 
     def fit(self, X: Any, y: Any) -> ANFISRegressor:
         """Fit on ``X`` ``(n_samples, n_features)`` and ``y`` ``(n_samples,)`` or ``(n_samples, K)``; returns self."""

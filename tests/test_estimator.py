@@ -73,6 +73,30 @@ def test_bad_input_and_parameters_are_refused_clearly():
         model.predict(np.zeros((2, 3)))
 
 
+@pytest.mark.parametrize("lr", [0, -1.0, float("inf"), float("nan")])
+def test_a_step_size_that_is_no_step_is_refused(lr):
+    with pytest.raises(ValueError, match="lr must be a finite number > 0"):
+        ANFISRegressor(lr=lr, epochs=1).fit(*data(30))
+
+
+def test_a_device_this_machine_lacks_is_refused_before_fitting():
+    with pytest.raises(ValueError, match="device: not a torch device: 'nonsense'"):
+        ANFISRegressor(device="nonsense").fit(*data(30))
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="device: cuda: CUDA is not available on this machine"):
+            ANFISRegressor(device="cuda").fit(*data(30))
+
+
+HYBRID_STOP = "epoch [12]: (a step made the parameters non-finite|the least-squares regressors)"
+
+
+@pytest.mark.parametrize("method, first_bad", [("hybrid", HYBRID_STOP), ("autograd", "epoch 1: the loss became inf"),
+                                               ("manual", "epoch 1: the loss became inf")])  # fmt: skip
+def test_a_diverging_fit_stops_naming_the_epoch(method, first_bad):
+    with pytest.raises(FloatingPointError, match=first_bad + r".*lr 1e\+300 too large"):
+        ANFISRegressor(method=method, lr=1e300, epochs=5).fit(*data(60))
+
+
 def test_cross_val_score():
     model_selection = pytest.importorskip("sklearn.model_selection")
     X, y = data(300)

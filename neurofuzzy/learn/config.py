@@ -28,6 +28,7 @@ from typing import Literal
 
 import torch
 
+from neurofuzzy.devices import device_problem
 from neurofuzzy.learn.training import TrainConfig
 from neurofuzzy.learn.tuning_phase import TuningSettings
 from neurofuzzy.settings import check_fields, markdown_tables, section, setting
@@ -37,18 +38,8 @@ from neurofuzzy.world.navigation import RobotConfig
 
 def _device_problem(name: str) -> str | None:
     """Refuse a name that is not a torch device, or a device this machine does not have."""
-    try:
-        device = torch.device(name)
-    except (RuntimeError, ValueError):
-        return f"not a torch device: {name!r} (cpu, cuda, cuda:1, mps, ...)"
-    if device.type == "cuda":
-        if not torch.cuda.is_available():
-            return f"{name}: CUDA is not available on this machine (torch {torch.__version__}); use --device cpu"
-        if device.index is not None and device.index >= torch.cuda.device_count():
-            return f"{name}: this machine has {torch.cuda.device_count()} CUDA device(s) (cuda:0 ...)"
-    if device.type == "mps" and not torch.backends.mps.is_available():
-        return f"{name}: MPS is not available on this machine; use --device cpu"
-    return None
+    problem = device_problem(name)
+    return None if problem is None else problem.replace("; use cpu", "; use --device cpu")
 
 
 @dataclass(frozen=True)

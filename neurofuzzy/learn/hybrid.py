@@ -52,6 +52,9 @@ def least_squares_consequents(
     x = layer.prepare_input(x)
     y_target = y_target.to(x).reshape(x.shape[0], layer.n_outputs)
     a = regressors(layer.firing_strengths(x), x, layer.order)  # (B, P)
+    if not bool(a.isfinite().all()):  # LAPACK would fail on them with an internal error
+        raise FloatingPointError("the least-squares regressors (firing strengths) are not finite: the premise is "
+                                 "degenerate")  # fmt: skip
     if weights is not None:
         root = weights.to(x).clamp_min(0).sqrt().unsqueeze(1)
         a, y_target = a * root, y_target * root
@@ -174,6 +177,9 @@ def fit_layer(
     lowest validation RMSE (MATLAB's checking data), otherwise those of the last epoch. ``target_scale`` ``(K,)``
     multiplies the errors in the reported RMSEs (to report them in the raw target's unit). ``callback(epoch,
     layer)`` is called after every epoch's least squares (epoch 0: before any premise step).
+
+    Raises:
+        FloatingPointError: the loss or a parameter became non-finite (a step size far too large), naming the epoch.
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
@@ -184,11 +190,16 @@ def fit_layer(
     result, best = FitResult(), (math.inf, None)
     for epoch in range(epochs + 1):
         if method == "hybrid":
-            set_consequents_(layer, *least_squares_consequents(layer, x, y, weights, ridge))
+            try:
+                set_consequents_(layer, *least_squares_consequents(layer, x, y, weights, ridge))
+            except FloatingPointError as error:
+                raise FloatingPointError(f"epoch {epoch}: {error} ({_suspect(method, optimizer, lr)})") from None
         with torch.no_grad():  # one forward for the loss and the RMSE
             pred = layer(x)
             loss = float(weighted_loss(pred, y, weights))
             err = pred - y if target_scale is None else (pred - y) * target_scale
+        if not math.isfinite(loss):
+            raise FloatingPointError(f"epoch {epoch}: the loss became {loss} ({_suspect(method, optimizer, lr)})")
         record = {"epoch": epoch, "loss": loss, "rmse": float(err.square().mean().sqrt())}
         if x_val is not None and len(x_val):
             record["val_rmse"] = rmse(layer, x_val, y_val, target_scale)
@@ -207,9 +218,16 @@ def fit_layer(
         _write_gradients(layer, x, y, weights, method, groups)
         opt.step()
         constrain_(layer)
+        if not all(bool(p.isfinite().all()) for p in groups.values()):
+            raise FloatingPointError(f"epoch {epoch + 1}: a step made the parameters non-finite "
+                                     f"({_suspect(method, optimizer, lr)})")  # fmt: skip
     if best[1] is not None:
         layer.load_state_dict(best[1])
     return result
+
+
+def _suspect(method: str, optimizer: str, lr: float) -> str:
+    return f"{optimizer} with lr {lr:g} too large?" if method != "manual" else f"lr {lr:g} too large?"
 
 
 def _write_gradients(layer, x, y, weights, method, groups) -> None:
