@@ -2,7 +2,7 @@
 and a shared .fis or controller.json comes back as a shared-term controller.
 
 ``tests/data/trained_shared.json`` and ``tests/data/trained_per_rule.json`` are the ``controller.json`` of real
-``train.py`` runs (seed 0, ``--terms shared`` and ``--terms per-rule``; see notes/issue-10.md)."""
+``train.py`` runs (seed 0, ``--terms shared`` and ``--terms per-rule``)."""
 
 from pathlib import Path
 

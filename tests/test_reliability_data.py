@@ -1,7 +1,7 @@
 """Issue 15, the data-file side: every bad drive or scenario file and every bad output path is one line (exit code
 2 from a command line), names from files never choose where we write, and nothing is overwritten.
 
-Each test is a case of the issue's table (docs in notes/issue-15-data.md), run as a user would run it."""
+Each test is a case of the issue's table, run as a user would run it."""
 
 from __future__ import annotations
 
