@@ -18,16 +18,17 @@ Every fit starts from the paper's Table-1 controller per rule (``paper_controlle
 the estimator's :func:`neurofuzzy.learn.hybrid.fit_layer`:
 
 - ``old hybrid``: least-squares singletons + plain eq. 14-15 steps (SGD, Gamma_a = 0.05, Gamma_b = 0.02);
-- ``hybrid (train.py default)``: ``--method hybrid`` with its defaults (least squares, Adam with lr 0.1 on centres
-  and widths, least squares again, so the layer evaluated and kept has the best singletons for its premise; before
-  this benchmark the second solve was missing and the kept singletons were one premise step stale: full batch with
-  Adam, the test RMSE then jumped by up to 0.4 deg from one epoch to the next);
+- ``hybrid (train.py default)``: ``--method hybrid`` with its defaults (Adam, lr 0.1 on centres and widths);
 - ``hybrid, lr L``: the same with the premise learning rate chosen by ``--tune`` on a validation split;
+- ``hybrid + LS after the step``: a proposal for ``training.py``. Its hybrid epoch solves the singletons, then steps
+  the premise, so the layer it evaluates and returns has singletons one premise step stale (full batch with Adam,
+  the test RMSE then jumps up to +0.4 deg from one epoch to the next); this row solves them once more after the
+  step (a ``Trainer`` subclass here, two lines in ``Trainer.train_epoch``);
 - ``fit_layer hybrid``: the estimator's loop (least squares, then one Adam step of the premise per epoch, least
   squares again before each evaluation), same lr;
 - ``autograd Adam``: ``--method autograd``, Adam on every parameter, lr 0.1 (train.py's default) and tuned.
 
-``--tune`` chooses each learning rate (hybrid, autograd) on the training rows only: fits on
+``--tune`` chooses each learning rate (today's hybrid, the proposal, autograd) on the training rows only: fits on
 rows 0-12,799 and scores on rows 12,800-15,999 (never on the test rows), the score being the mean validation RMSE
 over the reporting epochs, and prints that table first.
 """
@@ -45,7 +46,7 @@ import torch
 from neurofuzzy.atomic import write_text_atomic
 from neurofuzzy.fuzzy.controller_file import paper_controller
 from neurofuzzy.learn.hybrid import fit_layer
-from neurofuzzy.learn.training import TrainConfig, Trainer, TrainingData
+from neurofuzzy.learn.training import TrainConfig, Trainer, TrainingData, least_squares_singletons
 from neurofuzzy.world.drives import load_demonstrations
 from neurofuzzy.world.expert import ScriptedExpert
 
@@ -89,6 +90,17 @@ def make_task(seed: int = 0, demos: str = "data/demos") -> Task:
     y = clean + NOISE_DEG * torch.randn(ROWS, 1, generator=g, dtype=x.dtype)
     t = TRAIN_ROWS
     return Task(x[:t], y[:t], x[t:], y[t:], clean[t:])
+
+
+class LeastSquaresAfterStep(Trainer):
+    """The proposed hybrid epoch: training.py's (least squares, premise step), then least squares again, so the
+    layer evaluated and kept has the best singletons for its premise."""
+
+    def train_epoch(self, data: TrainingData) -> dict[str, float]:
+        norms = super().train_epoch(data)
+        with torch.no_grad():
+            self.layer.singletons.copy_(least_squares_singletons(self.layer, data, self.config.ridge))
+        return norms
 
 
 @dataclass(frozen=True)
@@ -144,7 +156,7 @@ def full_batch(**kw) -> TrainConfig:
     return TrainConfig(batch_size=ROWS, patience=10**9, **kw)
 
 
-def methods(hybrid_lr: float, autograd_lr: float) -> list[Method]:
+def methods(hybrid_lr: float, proposal_lr: float, autograd_lr: float) -> list[Method]:
     listed = [
         Method(
             "old hybrid (LS + eq. 14-15, Gamma_a 0.05, Gamma_b 0.02)",
@@ -153,7 +165,12 @@ def methods(hybrid_lr: float, autograd_lr: float) -> list[Method]:
         ),  # fmt: skip
         Method("hybrid, train.py defaults (LS + Adam lr 0.1)", full_batch(method="hybrid")),
         Method(f"hybrid, LS + Adam lr {hybrid_lr:g}", full_batch(method="hybrid", lr=hybrid_lr)),
-        Method(f"fit_layer hybrid (estimator loop), Adam lr {hybrid_lr:g}", None, fit_layer_lr=hybrid_lr),
+        Method(
+            f"hybrid + LS after the step (proposal), Adam lr {proposal_lr:g}",
+            full_batch(method="hybrid", lr=proposal_lr),
+            trainer=LeastSquaresAfterStep,
+        ),  # fmt: skip
+        Method(f"fit_layer hybrid (estimator loop), Adam lr {proposal_lr:g}", None, fit_layer_lr=proposal_lr),
         Method("autograd Adam lr 0.1 (train.py default)", full_batch(method="autograd")),
         Method(f"autograd Adam lr {autograd_lr:g}", full_batch(method="autograd", lr=autograd_lr)),
     ]
@@ -161,18 +178,19 @@ def methods(hybrid_lr: float, autograd_lr: float) -> list[Method]:
 
 
 def tune(task: Task, epochs: list[int], lrs: list[float]) -> tuple[dict[str, float], list[str]]:
-    """The lr of each method (hybrid, autograd) with the lowest mean validation RMSE over
+    """The lr of each method (today's hybrid, the proposal, autograd) with the lowest mean validation RMSE over
     the checkpoints ``epochs``."""
     fit_x, fit_y = task.x_train[:-VAL_ROWS], task.y_train[:-VAL_ROWS]
     val_x, val_y = task.x_train[-VAL_ROWS:], task.y_train[-VAL_ROWS:]
     lines = [
         f"mean validation RMSE (deg) at epochs {epochs}, fit on rows 0-{TRAIN_ROWS - VAL_ROWS - 1}, "
         f"scored on rows {TRAIN_ROWS - VAL_ROWS}-{TRAIN_ROWS - 1}",
-        "| lr | hybrid (train.py) | autograd |",
+        "| lr | hybrid (train.py) | hybrid + LS after the step | autograd |",
         "|---|---|---|---|",
     ]
     candidates = {
         "hybrid": lambda lr: Method("", full_batch(method="hybrid", lr=lr)),
+        "proposal": lambda lr: Method("", full_batch(method="hybrid", lr=lr), trainer=LeastSquaresAfterStep),
         "autograd": lambda lr: Method("", full_batch(method="autograd", lr=lr)),
     }
     scores: dict[str, dict[float, float]] = {k: {} for k in candidates}
@@ -190,7 +208,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--tune", action="store_true", help="choose the lrs on a validation split of the training rows")
     parser.add_argument("--lrs", type=float, nargs="+", default=[0.1, 0.3, 1.0, 3.0])
-    parser.add_argument("--hybrid-lr", type=float, default=1.0, help="hybrid's premise lr (chosen by --tune)")
+    parser.add_argument("--hybrid-lr", type=float, default=0.3, help="today's hybrid (chosen by --tune)")
+    parser.add_argument("--proposal-lr", type=float, default=1.0, help="the proposal (chosen by --tune)")
     parser.add_argument("--autograd-lr", type=float, default=10.0, help="autograd (chosen by --tune)")
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args(argv)
@@ -198,7 +217,7 @@ def main(argv: list[str] | None = None) -> None:
     task = make_task()
     results: dict = {"floor": task.floor, "threads": torch.get_num_threads(), "methods": {}}
     checkpoints = sorted(args.epochs)
-    lrs = {"hybrid": args.hybrid_lr, "autograd": args.autograd_lr}
+    lrs = {"hybrid": args.hybrid_lr, "proposal": args.proposal_lr, "autograd": args.autograd_lr}
     if args.tune:
         lrs, lines = tune(task, checkpoints, args.lrs)
         print("\n".join(lines) + f"\nchosen: {lrs}\n")
@@ -209,7 +228,7 @@ def main(argv: list[str] | None = None) -> None:
     times = " | ".join(f"s @{e}" for e in checkpoints)
     print(f"| method | {head} | {times} | vs clean labels @{checkpoints[-1]} |")
     print("|---" * (2 * len(checkpoints) + 2) + "|")
-    for m in methods(lrs["hybrid"], lrs["autograd"]):
+    for m in methods(lrs["hybrid"], lrs["proposal"], lrs["autograd"]):
         r = run(m, task.x_train, task.y_train, task.x_test, task.y_test, checkpoints, task.clean_test)
         results["methods"][m.name] = r
         cells = [f"{r['rmse'][e]:.3f}" for e in checkpoints] + [f"{r['seconds'][e]:.1f}" for e in checkpoints]

@@ -138,8 +138,8 @@ class TrainConfig:
 
     method: Method = setting(
         "autograd", "gradient source: autograd (loss.backward(), any --optimizer), manual (eq. 14-17: plain SGD "
-        "with rates --gamma-a/b/c), hybrid (Jang: every epoch, singletons by least squares, --optimizer on "
-        "centres and widths, singletons again)",
+        "with rates --gamma-a/b/c), hybrid (Jang: singletons by least squares each epoch, then --optimizer on "
+        "centres and widths)",
     )  # fmt: skip
     epochs: int = setting(15, "epochs per fit (per aggregation round), before early stopping", "epochs",
                           minimum=1, on_resume="extend")  # fmt: skip
@@ -320,7 +320,11 @@ class Trainer:
         cfg, layer = self.config, self.layer
         params = list(parameter_groups(layer))
         if cfg.method == "hybrid":
-            self._solve_singletons(data)
+            with torch.no_grad():
+                layer.singletons.copy_(least_squares_singletons(layer, data, cfg.ridge))
+            constrain_(layer)
+            if not bool(layer.singletons.isfinite().all()):
+                raise self._stop("the least-squares singletons became non-finite", "singletons")
         generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.state.global_epoch)
         order = torch.randperm(len(data), generator=generator).to(data.inputs.device)
         grad_sq = [0.0] * len(GROUPS)
@@ -332,18 +336,7 @@ class Trainer:
             constrain_(layer)
             grad_sq = [a + b for a, b in zip(grad_sq, self._check_batch(loss, batch_sq, params), strict=True)]
             n_batches += 1
-        if cfg.method == "hybrid":  # the singletons of the premise just stepped, so the kept controller is consistent
-            self._solve_singletons(data)
         return {f"grad_norm/{g}": math.sqrt(v / max(n_batches, 1)) for g, v in zip(GROUPS, grad_sq, strict=True)}
-
-    def _solve_singletons(self, data: TrainingData) -> None:
-        """Hybrid learning's consequent half: the least-squares singletons for the current premise."""
-        layer = self.layer
-        with torch.no_grad():
-            layer.singletons.copy_(least_squares_singletons(layer, data, self.config.ridge))
-        constrain_(layer)
-        if not bool(layer.singletons.isfinite().all()):
-            raise self._stop("the least-squares singletons became non-finite", "singletons")
 
     def _adapt_step_size(self, train_loss: float) -> None:
         """Jang's rule on the training loss (manual and hybrid methods only)."""
