@@ -87,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 #: What a bad input raises while it is read: each is reported in one line with exit code 2.
-INPUT_ERRORS = (ScenarioFileError, ControllerFileError, FisFormatError, DriveFileError, OSError, UnicodeDecodeError)
+INPUT_ERRORS = (ScenarioFileError, ControllerFileError, FisFormatError, DriveFileError, OSError)
 
 
 def load_robot_controller(path: Path) -> FuzzyLayer:
@@ -104,13 +104,6 @@ def load_robot_controller(path: Path) -> FuzzyLayer:
         raise FisFormatError(path, None, f"a robot controller has 2 inputs (theta_obs deg, d_obs units) and 1 output "
                              f"(theta_rep deg); this file has {layer.n_inputs} and {layer.n_outputs}")  # fmt: skip
     return layer
-
-
-def _input_error(error: Exception) -> str:
-    """One line for an input that could not be read (a binary file given as a controller reads as bad UTF-8)."""
-    if isinstance(error, UnicodeDecodeError):
-        return f"not a text file (byte {error.start} is not UTF-8): a controller file is JSON, not a checkpoint"
-    return str(error)
 
 
 def output_problems(a: argparse.Namespace) -> list[str]:
@@ -135,7 +128,7 @@ def output_problems(a: argparse.Namespace) -> list[str]:
 def _same_file(output: str, given: str) -> bool:
     try:
         return Path(output).exists() and Path(output).samefile(resolve_path(given))
-    except (OSError, FileNotFoundError):
+    except OSError:
         return False
 
 
@@ -161,7 +154,7 @@ def evaluate(argv: Sequence[str] | None = None) -> list[dict]:
             tuned = resolve_path(a.controller[0]) if a.controller else None
             paths = make_paper_figures(a.out, tuned)
         except INPUT_ERRORS as e:
-            fail(_input_error(e))
+            fail(str(e))
         print("\n".join(str(p) for p in paths.values()))
         return []
 
@@ -176,16 +169,11 @@ def evaluate(argv: Sequence[str] | None = None) -> list[dict]:
         for p in a.controller:
             if p != "expert" and (why := not_a_regular_file(resolve_path(p))) is not None:
                 fail(f"--controller: {p}: {why}")  # stat before open: a FIFO would block the reader forever
-            try:
-                controllers[str(p)] = (
-                    ScriptedExpert(config) if p == "expert" else load_robot_controller(resolve_path(p))
-                )
-            except UnicodeDecodeError as e:
-                fail(f"{p}: {_input_error(e)}")
+            controllers[str(p)] = ScriptedExpert(config) if p == "expert" else load_robot_controller(resolve_path(p))
         if not a.controller:
             controllers = {"paper (untrained)": paper_controller(dtype=DTYPE)}
     except INPUT_ERRORS as e:
-        fail(_input_error(e))
+        fail(str(e))
 
     rows: list[dict] = []
     try:

@@ -143,13 +143,10 @@ def _training_data(demos: DemonstrationSet, cfg: RunConfig) -> TrainingData:
     weights = near_obstacle_weights(inputs[:, 1], cfg.data.near_weight, cfg.data.near_distance)
     try:
         return TrainingData(inputs, targets, weights)
-    except TrainingDataError:  # name the drive file and row of the first bad sample
-        bad = ~(torch.isfinite(inputs).all(1) & torch.isfinite(targets).all(1))
-        if weights is not None:
-            bad |= ~torch.isfinite(weights)
-        if not bool(bad.any()):
+    except TrainingDataError as e:  # name the drive file and row of the bad sample
+        if e.sample is None:
             raise
-        i = int(bad.nonzero()[0, 0])
+        i = e.sample
         path, row = demos.paths[int(demos.drive_index[i])], int(demos.row_index[i])
         values = ", ".join(f"{v:g}" for v in [*inputs[i].tolist(), *targets[i].tolist()])
         raise TrainingDataError(f"{path}: row {row}: the sample (theta_obs, d_obs, theta_rep) = ({values}) is not "
@@ -638,8 +635,7 @@ class TrainingRun:
             self.save_checkpoint()
 
         result = phase.run(st.tuner, save)
-        bad = [k for k, v in self.layer.state_dict().items() if not bool(torch.isfinite(v).all())]
-        if bad:
+        if bad := _non_finite_entries(self.layer.state_dict()):
             raise TrainingStoppedError(f"tuning: the best candidate (generation {result.generation}) has non-finite "
                                   f"{', '.join(bad)}; nothing was written (the checkpoint in {self.out} is kept)")
         metrics = self._measured()
@@ -660,8 +656,8 @@ class TrainingRun:
         The "after" figures are the best round's own, measured when it was evaluated (same parameters), or the
         tuned controller's after ``--tune cmaes``."""
         st = self.state
-        bad = [k for k, v in st.best_parameters.items() if not bool(torch.isfinite(v).all())]
-        if bad:  # the fit never keeps such an epoch; a last guard so that no controller.json of NaN is written
+        # the fit never keeps such an epoch; a last guard so that no controller.json of NaN is written
+        if bad := _non_finite_entries(st.best_parameters):
             raise TrainingStoppedError(f"the kept controller's {', '.join(bad)} are not finite; nothing was written "
                                   f"(the checkpoint in {self.out} is kept)")  # fmt: skip
         self.layer.load_state_dict(st.best_parameters)
@@ -695,6 +691,11 @@ class TrainingRun:
         from neurofuzzy.export import export_all
 
         return [str(p.name) for p in export_all(self.layer, self.out).values()]
+
+
+def _non_finite_entries(parameters: Mapping[str, torch.Tensor]) -> list[str]:
+    """The names of the parameters holding a non-finite value."""
+    return [k for k, v in parameters.items() if not bool(torch.isfinite(v).all())]
 
 
 def _smaller(value: float, default: float) -> str:

@@ -34,7 +34,11 @@ GROUPS = ("centres", "widths", "singletons")
 
 class TrainingDataError(ValueError):
     """Training samples that cannot be trained on (a non-finite value, mismatched shapes); the message names the
-    sample and what is wrong."""
+    sample and what is wrong; ``sample`` is the index of the first sample with a non-finite value (else ``None``)."""
+
+    def __init__(self, message: str, sample: int | None = None) -> None:
+        super().__init__(message)
+        self.sample = sample
 
 
 class _Samples(NamedTuple):
@@ -75,7 +79,7 @@ class TrainingData(_Samples):
                 row = int(bad.nonzero()[0, 0])
                 shown = ", ".join(f"{v:g}" for v in values[row].tolist())
                 raise TrainingDataError(f"training data: sample {row} has a non-finite {name} ({shown}); "
-                                        f"{int(bad.sum())} of {len(bad)} samples are not finite")  # fmt: skip
+                                        f"{int(bad.sum())} of {len(bad)} samples are not finite", row)  # fmt: skip
         if w is not None and bool((w < 0).any()):
             row = int((w < 0).nonzero()[0, 0])
             raise TrainingDataError(f"training data: sample {row} has a negative weight ({float(w[row]):g})")
