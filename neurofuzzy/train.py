@@ -23,19 +23,15 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from neurofuzzy.fuzzy.controller_file import ControllerFileError
 from neurofuzzy.learn.config import RunConfig
 from neurofuzzy.learn.pipeline import OptionError, TrainingRun, TrainingStoppedError, refuse_unused, summary_table
-from neurofuzzy.learn.training import TrainingDataError
 from neurofuzzy.settings import ConfigError, add_arguments, find_setting, given_settings, replace_settings
 from neurofuzzy.views.progress import ProgressBar, progress_for
-from neurofuzzy.world.drives import DriveFileError
-from neurofuzzy.world.scenarios import ScenarioFileError
 
-#: Errors that mean the input (files, options, run directory) is wrong: reported in one line, exit code 2
-#: (ValueError covers the run folder's, the checkpoint's and the data's own errors).
-BAD_INPUT = (DriveFileError, ScenarioFileError, ControllerFileError, TrainingDataError, FileNotFoundError,
-             FileExistsError, ValueError)  # fmt: skip
+#: Errors that mean the input (files, options, run directory) is wrong: reported in one line, exit code 2.
+#: ValueError covers every reader's and check's own error (drive, scenario and controller files, training data,
+#: the run folder, the checkpoint); the two OSErrors are ours, raised with a message of their own.
+BAD_INPUT = (ValueError, FileNotFoundError, FileExistsError)
 
 
 def build_parser(prog: str | None = None) -> tuple[argparse.ArgumentParser, dict]:
