@@ -1,0 +1,215 @@
+"""Our scenario suites as IR-SIM world YAML, and IR-SIM worlds of discs as our scenarios.
+
+A world file holds one scenario: IR-SIM's ``world`` (bounds around everything, ``step_time`` = our dt,
+``collision_mode: stop``), one ``acker`` robot written by :func:`neurofuzzy.irsim.conventions.robot_yaml` and the
+obstacles (``circle`` for discs; ``polygon`` and ``linestring`` from :mod:`neurofuzzy.irsim.generate`). IR-SIM's
+``custom`` block carries what IR-SIM does not read: the scenario's ``id`` and the car's ``law_offset`` (so the
+start pose of the law's point comes back exactly).
+
+    python -m neurofuzzy.irsim.worlds data/scenarios/test.csv --out worlds/test      # suite -> test/<id>.yaml
+    python -m neurofuzzy.irsim.worlds worlds/test --out test-again.csv               # disc worlds -> suite
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+from neurofuzzy.atomic import write_text_atomic
+from neurofuzzy.irsim.conventions import DEFAULT_CAR, Car, robot_yaml
+from neurofuzzy.safe_paths import confined_path, unique_file_names
+from neurofuzzy.shipped import resolve_path
+from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig
+from neurofuzzy.world.scenarios import COLUMNS, ScenarioFileError, Scenarios, load_scenarios, save_scenarios
+
+#: Free space kept around everything in a world's bounds, units.
+BOUNDS_MARGIN = 10.0
+
+
+class WorldFileError(ValueError):
+    """An IR-SIM world file that cannot be used here; the message names the file and what was expected."""
+
+
+def world_dict(
+    start: tuple[float, float, float],
+    goal: tuple[float, float],
+    obstacles: Sequence[dict[str, Any]],
+    car: Car = DEFAULT_CAR,
+    config: RobotConfig = DEFAULT_CONFIG,
+    name: str = "world",
+    extra_points: Iterable[tuple[float, float]] = (),
+) -> dict[str, Any]:
+    """A whole IR-SIM world: ``world`` bounds, one robot from ``start`` (the law's point) to ``goal``, the given
+    IR-SIM obstacle entries, and ``custom.neurofuzzy`` (``id``, ``law_offset``)."""
+    points = [start[:2], goal, *extra_points]
+    for o in obstacles:
+        points += _obstacle_points(o)
+    xs, ys = [p[0] for p in points], [p[1] for p in points]
+    x0, y0 = math.floor(min(xs) - BOUNDS_MARGIN), math.floor(min(ys) - BOUNDS_MARGIN)
+    return {
+        "world": {"width": math.ceil(max(xs) + BOUNDS_MARGIN) - x0,
+                  "height": math.ceil(max(ys) + BOUNDS_MARGIN) - y0, "offset": [x0, y0],
+                  "step_time": float(config.dt), "collision_mode": "stop"},
+        "robot": [robot_yaml(start, goal, car, config)],
+        "obstacle": list(obstacles),
+        "custom": {"neurofuzzy": {"id": name, "law_offset": float(car.law_offset)}},
+    }  # fmt: skip
+
+
+def _obstacle_points(o: dict[str, Any]) -> list[tuple[float, float]]:
+    shape = o.get("shape", {})
+    if shape.get("name") == "circle":
+        x, y = o["state"][:2]
+        r = shape["radius"]
+        return [(x - r, y - r), (x + r, y + r)]
+    pts = [tuple(v) for v in shape.get("vertices", [])]
+    if "goal" in o:  # a moving obstacle walks to its goal(s)
+        goals = o["goal"] if isinstance(o["goal"][0], list) else [o["goal"]]
+        pts += [tuple(g[:2]) for g in goals]
+    if "state" in o:
+        pts.append(tuple(o["state"][:2]))
+    return pts
+
+
+def circle(x: float, y: float, r: float) -> dict[str, Any]:
+    """IR-SIM's static circle obstacle."""
+    return {"shape": {"name": "circle", "radius": float(r)}, "state": [float(x), float(y), 0.0]}
+
+
+def scenario_worlds(
+    scenarios: Scenarios, car: Car = DEFAULT_CAR, config: RobotConfig = DEFAULT_CONFIG
+) -> list[dict[str, Any]]:
+    """One world dict per scenario (its discs as IR-SIM circles)."""
+    s = scenarios.to("cpu", torch.float64)
+    obs, mask = s.padded_obstacles()
+    worlds = []
+    for i, name in enumerate(s.ids):
+        discs = [circle(*obs[i, k].tolist()) for k in range(obs.shape[1]) if bool(mask[i, k])]
+        start = (float(s.start_x[i]), float(s.start_y[i]), float(s.start_theta[i]))
+        worlds.append(world_dict(start, (float(s.goal_x[i]), float(s.goal_y[i])), discs, car, config, name))
+    return worlds
+
+
+def dump_world(world: dict[str, Any]) -> str:
+    """The YAML text of a world (floats written in full: a round trip is exact)."""
+    return yaml.safe_dump(world, sort_keys=False, default_flow_style=None, width=120)
+
+
+def write_worlds(worlds: Sequence[dict[str, Any]], out: str | os.PathLike) -> list[Path]:
+    """Write ``<id>.yaml`` per world into the folder ``out`` (created), each atomically; names made safe and unique."""
+    Path(out).mkdir(parents=True, exist_ok=True)
+    names = unique_file_names(w["custom"]["neurofuzzy"]["id"] for w in worlds)
+    paths = []
+    for world, name in zip(worlds, names, strict=True):
+        path = confined_path(out, name, ".yaml")
+        write_text_atomic(path, dump_world(world))
+        paths.append(path)
+    return paths
+
+
+def read_world(path: str | os.PathLike) -> dict[str, Any]:
+    """A world file as a dict (IR-SIM's optional ``irsim`` nesting removed). Raises :class:`WorldFileError`."""
+    try:
+        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise WorldFileError(f"{path}: cannot read the world file ({e})") from e
+    if isinstance(doc, dict) and isinstance(doc.get("irsim"), dict):
+        doc = doc["irsim"]
+    if not isinstance(doc, dict) or not doc.get("robot"):
+        raise WorldFileError(f"{path}: expected an IR-SIM world with a 'robot' entry")
+    return doc
+
+
+def world_paths(paths: Iterable[str | os.PathLike]) -> list[Path]:
+    """World files from files and folders (a folder's ``*.yaml``, in name order)."""
+    out = []
+    for p in paths:
+        p = Path(p)
+        out += sorted(p.glob("*.yaml")) if p.is_dir() else [p]
+    if not out:
+        raise WorldFileError(f"no world files (*.yaml) in {', '.join(map(str, paths))}")
+    return out
+
+
+def world_scenario(doc: dict[str, Any], path: str | os.PathLike = "world") -> dict[str, Any]:
+    """One scenario row (our columns, discs as ``obstacle<k>_*``) from a world of static circles.
+
+    Raises:
+        WorldFileError: the world has an obstacle that is not a static circle, or its robot is not one start pose.
+    """
+    robot = doc["robot"][0] if isinstance(doc["robot"], list) else doc["robot"]
+    meta = (doc.get("custom") or {}).get("neurofuzzy", {})
+    offset = float(meta.get("law_offset", 0.0))
+    state = robot.get("state")
+    goal = robot.get("goal")
+    if not state or len(state) < 3 or not goal:
+        raise WorldFileError(f"{path}: the robot needs a state [x, y, theta, ...] and a goal [x, y, ...]")
+    if isinstance(goal[0], list):
+        goal = goal[-1]
+    xr, yr, theta = (float(v) for v in state[:3])
+    row: dict[str, Any] = {"id": str(meta.get("id", Path(path).stem)),
+                           "start_x": xr + offset * math.cos(theta), "start_y": yr + offset * math.sin(theta),
+                           "start_theta": theta, "goal_x": float(goal[0]), "goal_y": float(goal[1])}  # fmt: skip
+    discs = []
+    for k, o in enumerate(doc.get("obstacle") or [], start=1):
+        shape = o.get("shape", {})
+        moving = o.get("behavior") or o.get("kinematics")
+        if shape.get("name") != "circle" or moving or "number" in o or "distribution" in o:
+            raise WorldFileError(f"{path}: obstacle {k} is not a static circle (a scenario holds discs only)")
+        centre = shape.get("center", [0.0, 0.0])
+        x, y = (float(o.get("state", [0, 0])[i]) + float(centre[i]) for i in (0, 1))
+        discs.append((x, y, float(shape["radius"])))
+    if not discs:
+        raise WorldFileError(f"{path}: no obstacle (a scenario has at least one disc)")
+    for k, (x, y, r) in enumerate(discs, start=1):
+        stem = "obstacle" if k == 1 else f"obstacle{k}"
+        row.update({f"{stem}_x": x, f"{stem}_y": y, f"{stem}_r": r})
+    return row
+
+
+def worlds_scenarios(paths: Sequence[str | os.PathLike]) -> Scenarios:
+    """Our :class:`~neurofuzzy.world.scenarios.Scenarios` from disc worlds (one scenario each, float64)."""
+    rows = [world_scenario(read_world(p), p) for p in paths]
+    k = max(sum(1 for c in r if c.endswith("_r")) for r in rows)
+    tensors = {c: torch.tensor([r[c] for r in rows], dtype=torch.float64) for c in COLUMNS}
+    extra = None
+    if k > 1:
+        nan = math.nan
+        extra = torch.tensor([[[r.get(f"obstacle{j}_{a}", nan) for a in "xyr"] for j in range(2, k + 1)]
+                              for r in rows], dtype=torch.float64)  # fmt: skip
+    return Scenarios(**tensors, ids=[r["id"] for r in rows], extra_obstacles=extra)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Convert a suite CSV to world files, or world files / folders to a suite CSV (by the inputs' kind)."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("inputs", nargs="+", help="a scenario CSV (shipped:NAME allowed), or world files / folders")
+    ap.add_argument("--out", required=True, help="folder of world files, or the suite CSV to write")
+    ap.add_argument("--law-offset", type=float, default=0.0, help="the law's point ahead of the rear axle, units")
+    ap.add_argument("--point", action="store_true", help="a point-sized body instead of the 2.6 x 1.2 car")
+    a = ap.parse_args(argv)
+    try:
+        if len(a.inputs) == 1 and str(a.inputs[0]).endswith(".csv"):
+            suite = load_scenarios(resolve_path(a.inputs[0]))
+            paths = write_worlds(scenario_worlds(suite, Car(point=a.point, law_offset=a.law_offset)), a.out)
+            print(f"{len(paths)} worlds written to {a.out}/")
+        else:
+            suite = worlds_scenarios(world_paths(a.inputs))
+            save_scenarios(suite, a.out)
+            print(f"{len(suite)} scenarios written to {a.out}")
+    except (WorldFileError, ScenarioFileError, OSError, ValueError) as e:
+        print(f"neurofuzzy.irsim.worlds: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
