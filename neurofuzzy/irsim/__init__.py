@@ -48,4 +48,5 @@ def require_irsim() -> ModuleType:
     except ImportError as e:
         raise IrsimMissingError(MISSING) from e
     matplotlib.use("Agg", force=True)
+    matplotlib.rcParams["figure.max_open_warning"] = 0  # IR-SIM opens a figure per environment, drawn or not
     return irsim

@@ -38,9 +38,10 @@ from neurofuzzy.irsim.conventions import (
     law_pose,
     lidar_mount,
     robot_problems,
-    scan_perception,
+    scan_from_message,
 )
 from neurofuzzy.world.expert import ScriptedExpert
+from neurofuzzy.world.laser_scan import LaserScan, perceive_scan
 from neurofuzzy.world.navigation import (
     DEFAULT_CONFIG,
     Perception,
@@ -234,8 +235,15 @@ def _perceive(worlds: list[_World], config: RobotConfig) -> Perception:
         gx, gy = (torch.tensor([w.goal[i] for w in worlds], dtype=DTYPE) for i in (0, 1))
         scene = Scene(x, y, th, gx, gy, obs[:, 0, 0], obs[:, 0, 1], obs[:, 0, 2], obs, mask)
         return perceive_scene(scene, config)
-    parts = [scan_perception(w.env.get_lidar_scan(), w.mount, config) for w in worlds]
-    return Perception(*(torch.cat([getattr(p, f) for p in parts]) for f in Perception._fields))
+    scans = [scan_from_message(w.env.get_lidar_scan()) for w in worlds]
+    first = scans[0]
+    geometry = lambda sc: (sc.n_beams, sc.angle_min, sc.angle_increment, sc.range_min, sc.range_max)  # noqa: E731
+    if all(geometry(sc) == geometry(first) and w.mount == worlds[0].mount for sc, w in zip(scans, worlds, strict=True)):
+        batch = LaserScan(torch.stack([sc.ranges for sc in scans]), *geometry(first)[1:])  # (N, B): one call
+        return perceive_scan(batch, config.field_of_view_deg, config.sensor_range, *worlds[0].mount)
+    parts = [perceive_scan(sc, config.field_of_view_deg, config.sensor_range, *w.mount) for sc, w in
+             zip(scans, worlds, strict=True)]  # fmt: skip
+    return Perception(*(torch.stack([getattr(p, f) for p in parts]) for f in Perception._fields))
 
 
 def drive_many(

@@ -1,0 +1,102 @@
+"""Our controllers in IR-SIM worlds of each kind: success / collisions / path ratio / worst footprint clearance.
+
+    python bench/bench_irsim.py --default runs/NAME/controller.json                 # 100 worlds of each kind
+    python bench/bench_irsim.py --default /tmp/run/controller.json --n 20 --json out.json --csv per_world.csv \\
+        --render docs/figures/irsim/drive.gif
+
+Worlds come from :mod:`neurofuzzy.irsim.generate` (seed ``--seed``; every controller drives the same worlds):
+open fields of circles, open fields of circles and convex polygons, walled rooms, corridors with boxes, and open
+fields with 1-2 pedestrians (``dash`` / ``rvo``). The car is the issue's 2.6 x 1.2 (rear overhang 0.3, wheelbase
+2, +-30 deg), the law and a 181-beam LiDAR (+-90 deg, range 30) at the rear axle unless ``--law-offset`` moves
+both ahead, IR-SIM's steering lag as it is (``--lag compensate`` to remove it). Controllers: ``paper`` (the
+untrained Table 1), ``--default`` (a ``python train.py`` controller; skipped when not given) and the scripted
+expert on the worlds it can plan in (static circles). Threads pinned to 1; the wall time is printed (a shared
+machine's figure). ``--json`` / ``--csv`` are written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from neurofuzzy.atomic import write_text_atomic
+from neurofuzzy.irsim.bridge import drive_many, load_policy
+from neurofuzzy.irsim.conventions import Car
+from neurofuzzy.irsim.generate import KINDS, make_worlds
+from neurofuzzy.irsim.metrics import format_summaries, run_rows, summarise, write_rows_csv
+from neurofuzzy.irsim.worlds import write_worlds
+from neurofuzzy.world.navigation import DEFAULT_CONFIG
+
+#: Worlds driven together (lockstep) per batch.
+CHUNK = 25
+#: The kinds the scripted expert can plan in.
+EXPERT_KINDS = ("open-circles",)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=100, help="worlds of each kind (default: %(default)s)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS))
+    ap.add_argument("--default", metavar="CONTROLLER", help="the default train.py controller (controller.json)")
+    ap.add_argument("--no-expert", action="store_true", help="leave the scripted expert out")
+    ap.add_argument("--law-offset", type=float, default=0.0, help="law and LiDAR ahead of the rear axle, units")
+    ap.add_argument("--lag", choices=("native", "compensate"), default="native")
+    ap.add_argument("--json", help="write the summaries here")
+    ap.add_argument("--csv", help="write one row per world and controller here")
+    ap.add_argument("--render", help="draw the default (else paper) controller's drive in the first world of the "
+                    "last kind (.gif or .png)")  # fmt: skip
+    a = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    controllers = {"paper (untrained Table 1)": "paper"}
+    if a.default:
+        controllers["default train.py"] = a.default
+    policies = {label: load_policy(spec, DEFAULT_CONFIG) for label, spec in controllers.items()}
+    if not a.no_expert:
+        policies["scripted expert"] = load_policy("expert", DEFAULT_CONFIG)
+    car = Car(law_offset=a.law_offset)
+    summaries, rows = [], []
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="bench-irsim-") as tmp:
+        for kind in a.kinds:
+            paths = write_worlds(make_worlds(kind, a.n, a.seed, car, DEFAULT_CONFIG), Path(tmp) / kind)
+            for label, policy in policies.items():
+                if label == "scripted expert" and kind not in EXPERT_KINDS:
+                    continue
+                t0 = time.perf_counter()
+                draw = bool(a.render) and kind == a.kinds[-1] and label == list(controllers)[-1]
+                runs = []
+                for lo in range(0, len(paths), CHUNK):
+                    runs += drive_many(paths[lo : lo + CHUNK], policy, config=DEFAULT_CONFIG, lag=a.lag,
+                                       record=draw and lo == 0)  # fmt: skip
+                if draw:
+                    from neurofuzzy.irsim.render import render_run
+
+                    render_run(runs[0], a.render, DEFAULT_CONFIG)
+                these = run_rows(runs, label, DEFAULT_CONFIG)
+                for r in these:
+                    r["kind"] = kind
+                rows += these
+                summary = {"label": f"{kind}: {label}", "kind": kind, "controller": label, **summarise(these),
+                           "wall_s": time.perf_counter() - t0}  # fmt: skip
+                summaries.append(summary)
+                print(format_summaries([summary]).splitlines()[-1], f"  ({summary['wall_s']:.0f} s)", flush=True)
+    print(f"\n{a.n} worlds of each kind, seed {a.seed}, law offset {a.law_offset}, lag {a.lag}; "
+          f"{time.perf_counter() - started:.0f} s wall, 1 thread")  # fmt: skip
+    print(format_summaries(summaries))
+    if a.json:
+        meta = {"n": a.n, "seed": a.seed, "law_offset": a.law_offset, "lag": a.lag, "default": a.default}
+        write_text_atomic(a.json, json.dumps({"settings": meta, "summaries": summaries}, indent=2) + "\n")
+    if a.csv:
+        write_rows_csv(rows, a.csv)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,106 @@
+"""Scenario suites as IR-SIM world YAML and back; the generated benchmark worlds load in IR-SIM."""
+
+import math
+
+import pytest
+import torch
+
+pytest.importorskip("irsim")
+
+from neurofuzzy.irsim import require_irsim  # noqa: E402
+from neurofuzzy.irsim.conventions import Car  # noqa: E402
+from neurofuzzy.irsim.generate import KINDS, make_worlds  # noqa: E402
+from neurofuzzy.irsim.worlds import (  # noqa: E402
+    WorldFileError,
+    main,
+    read_world,
+    scenario_worlds,
+    world_dict,
+    world_paths,
+    worlds_scenarios,
+    write_worlds,
+)
+from neurofuzzy.world.scenarios import CLUTTERED_TEST_PATH, TEST_PATH, Scenarios, load_scenarios  # noqa: E402
+
+
+def suite() -> Scenarios:
+    """One-obstacle and cluttered scenarios together (the cluttered ones pad with NaN)."""
+    return Scenarios.concat(
+        [load_scenarios(TEST_PATH).select(range(6)), load_scenarios(CLUTTERED_TEST_PATH).select(range(6))]
+    )
+
+
+def assert_same_suite(a: Scenarios, b: Scenarios) -> None:
+    assert a.ids == b.ids
+    for name, t in a.tensors().items():
+        torch.testing.assert_close(getattr(b, name), t, rtol=0, atol=1e-12, msg=name)
+    oa, ma = a.padded_obstacles()
+    ob, mb = b.padded_obstacles()
+    assert torch.equal(ma, mb)
+    torch.testing.assert_close(ob[mb], oa[ma], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("law_offset", [0.0, 2.0])
+def test_a_suite_round_trips_through_world_files(tmp_path, law_offset):
+    s = suite()
+    paths = write_worlds(scenario_worlds(s, Car(law_offset=law_offset)), tmp_path)
+    assert [p.stem for p in paths] == s.ids
+    assert_same_suite(s, worlds_scenarios(paths))
+
+
+def test_irsim_reads_a_converted_world_as_written(tmp_path):
+    s = load_scenarios(CLUTTERED_TEST_PATH).select([0])
+    path = write_worlds(scenario_worlds(s, Car()), tmp_path)[0]
+    env = require_irsim().make(str(path), display=False, log_level="ERROR")
+    try:
+        robot = env.robot_list[0]
+        assert robot.state[:3, 0].tolist() == pytest.approx([float(s.start_x[0]), float(s.start_y[0]),
+                                                             float(s.start_theta[0])])  # fmt: skip
+        assert robot.kf.wheelbase == 2.0 and robot.vel_max[1, 0] == pytest.approx(math.radians(30))
+        obs, mask = s.padded_obstacles()
+        circles = sorted((o.geometry.centroid.x, o.geometry.centroid.y, o.radius) for o in env.obstacle_list)
+        expect = sorted(tuple(r) for r in obs[0][mask[0]].tolist())
+        assert len(circles) == len(expect)
+        for got, want in zip(circles, expect, strict=True):
+            assert got == pytest.approx(want, abs=1e-9)
+    finally:
+        env.end(0)
+
+
+def test_the_command_line_converts_both_ways(tmp_path, capsys):
+    s = load_scenarios(TEST_PATH).select(range(4))
+    from neurofuzzy.world.scenarios import save_scenarios
+
+    save_scenarios(s, tmp_path / "four.csv")
+    assert main([str(tmp_path / "four.csv"), "--out", str(tmp_path / "worlds")]) == 0
+    assert main([str(tmp_path / "worlds"), "--out", str(tmp_path / "back.csv")]) == 0
+    assert_same_suite(s, load_scenarios(tmp_path / "back.csv"))
+
+
+def test_a_world_with_a_polygon_is_not_a_scenario(tmp_path):
+    poly = {"shape": {"name": "polygon", "vertices": [[8, -2], [12, -2], [12, 2]]}}
+    path = write_worlds([world_dict((0.0, 0.0, 0.0), (20.0, 0.0), [poly], name="poly")], tmp_path)[0]
+    with pytest.raises(WorldFileError, match=r"poly\.yaml: obstacle 1 is not a static circle"):
+        worlds_scenarios([path])
+    (tmp_path / "bad.yaml").write_text("world: {width: 10}\n")
+    with pytest.raises(WorldFileError, match="bad.yaml: expected an IR-SIM world with a 'robot' entry"):
+        read_world(tmp_path / "bad.yaml")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(WorldFileError, match="no world files"):
+        world_paths([tmp_path / "empty"])
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_generated_worlds_are_reproducible_and_load(tmp_path, kind):
+    a, b = make_worlds(kind, 3, seed=5), make_worlds(kind, 3, seed=5)
+    assert a == b and a != make_worlds(kind, 3, seed=6)
+    path = write_worlds(a[:1], tmp_path)[0]
+    env = require_irsim().make(str(path), display=False, log_level="ERROR")
+    try:
+        robot = env.robot_list[0]
+        hit = [o.name for o in env.obstacle_list if robot.geometry.intersects(o.geometry)]
+        assert not hit  # the car does not start inside anything
+        moving = [o for o in env.obstacle_list if o.beh_config]
+        assert bool(moving) == (kind == "moving")
+    finally:
+        env.end(0)
