@@ -165,3 +165,11 @@ def test_without_irsim_one_line_names_the_extra(monkeypatch):
     with pytest.raises(IrsimMissingError, match="neurofuzzy\\[irsim\\]") as e:
         require_irsim()
     assert str(e.value) == MISSING
+
+
+def test_importing_the_bridge_does_not_import_irsim():
+    import subprocess
+
+    code = "import sys, neurofuzzy.irsim.bridge, neurofuzzy.irsim.worlds; assert 'irsim' not in sys.modules"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr

@@ -2,8 +2,8 @@
 
 Every world starts the car's law point at the origin, heading within +-0.3 rad of the goal, which lies L = 40-60
 units ahead on the x axis. Obstacles of size s = 3-9 (a circle's radius, a polygon's circumradius) are placed
-near the start-goal line (centre within s of it, between 25 % and 75 % of the way), at least s + 4 from the
-start and the goal and leaving 4 units between obstacles.
+near the start-goal line (centre within s of it, between 25 % and 75 % of the way), their surface at least 10
+units from the start (:data:`START_CLEARANCE`) and 4 from the goal, leaving 4 units between obstacles.
 
 ==================  ===================================================================================
 kind                world
@@ -42,6 +42,9 @@ from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig
 KINDS = ("open-circles", "open", "rooms", "corridors", "moving")
 #: Placement tries before a world is drawn again.
 TRIES = 200
+#: An obstacle's surface is at least this far from the start's rear axle, units: the car's nose (2.3 ahead) plus
+#: its turning radius (3.46) and some room; closer, no controller could turn away in time.
+START_CLEARANCE = 10.0
 
 
 def polygon(vertices: Sequence[Sequence[float]]) -> dict[str, Any]:
@@ -76,7 +79,7 @@ def _obstacles(rng, length: float, count: int, circles_only: bool, half_width: f
             break
         s = float(rng.uniform(3, 9))
         x, y = float(rng.uniform(0.25, 0.75) * length), float(rng.uniform(-s, s))
-        if math.hypot(x, y) < s + 4 or math.hypot(x - length, y) < s + 4:
+        if math.hypot(x, y) < s + START_CLEARANCE or math.hypot(x - length, y) < s + 4:
             continue
         if any(math.hypot(x - a, y - b) < s + c + 4 for a, b, c in placed):
             continue
