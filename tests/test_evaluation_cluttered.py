@@ -53,4 +53,5 @@ def test_one_controller_writes_exactly_the_columns(tmp_path):
 def test_l_opt_of_one_obstacle_rows_is_unchanged_in_a_mixed_suite(k):
     one = load_scenarios(TEST_PATH).select(list(range(10)))
     parts = [one] if k == 1 else [one, load_scenarios(CLUTTERED_TEST_PATH).select([0, 1])]
-    assert torch.equal(optimal_lengths(Scenarios.concat(parts))[:10], optimal_lengths(one))
+    # padded among cluttered rows the tangent graph runs batched: equal within rounding, not bit for bit
+    torch.testing.assert_close(optimal_lengths(Scenarios.concat(parts))[:10], optimal_lengths(one), atol=1e-9, rtol=0)

@@ -195,9 +195,10 @@ def test_label_trajectory_asks_the_expert_in_the_states_another_controller_visit
             getattr(one, c).expand(rows.numel()) for c in ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")
         ]
         expected = EXPERT.theta_rep_label(tr.x[rows, k], tr.y[rows, k], tr.theta[rows, k], *scene)
-        torch.testing.assert_close(labels.targets[mine, 0], expected, atol=0, rtol=0)
-        torch.testing.assert_close(labels.inputs[mine, 0], tr.theta_obs[rows, k], atol=0, rtol=0)
-        torch.testing.assert_close(labels.inputs[mine, 1], tr.d_obs[rows, k], atol=0, rtol=0)
+        # the labels are computed in one batch, `expected` on this scenario's rows: equal within rounding
+        torch.testing.assert_close(labels.targets[mine, 0], expected, atol=1e-9, rtol=0)
+        torch.testing.assert_close(labels.inputs[mine, 0], tr.theta_obs[rows, k], atol=1e-12, rtol=0)
+        torch.testing.assert_close(labels.inputs[mine, 1], tr.d_obs[rows, k], atol=1e-12, rtol=0)
     # the paper's table drives differently from the expert: the labels are not its own theta_rep
     own = tr.theta_rep.T[(tr.active & tr.seen).T]
     assert float((own - labels.targets[:, 0]).abs().max()) > 5.0

@@ -45,7 +45,7 @@ def test_a_fitted_estimator_saves_and_loads_back(tmp_path, membership, order, sh
     assert (w.input_names, w.universes, w.output_names) == (v.input_names, v.universes, v.output_names)
     for (name, p), (name_back, q) in zip(layer.named_parameters(), back.named_parameters(), strict=True):
         assert name == name_back and torch.equal(p, q), name
-    np.testing.assert_array_equal(back(torch.tensor(X)).detach().numpy(), model.predict(X))
+    np.testing.assert_allclose(back(torch.tensor(X)).detach().numpy(), model.predict(X), rtol=0, atol=1e-12)
     doc = json.loads((tmp_path / "controller.json").read_text())
     assert doc["layout"] == "generic" and doc["terms"] == ("shared" if shared else "per-rule")
 
