@@ -11,7 +11,10 @@ Keyword arguments of ``gym.make`` go to :class:`neurofuzzy.world.environment.Obs
 "vector_entry_point")`` gives the batched :class:`~neurofuzzy.world.environment.ObstacleAvoidanceVectorEnv`.
 """
 
-from gymnasium.envs.registration import register, registry
+from neurofuzzy.extras import require
+
+registration = require("gymnasium.envs.registration", "envs", "the Gymnasium environment")
+register, registry = registration.register, registration.registry
 
 ENV_ID = "neurofuzzy/ObstacleAvoidance-v0"
 

@@ -52,6 +52,7 @@ __all__ = [
     "rules_csv",
     "rules_markdown",
     "to_layer",
+    "to_onnx",
     "write_fis",
     "write_fll",
     "write_layer_fis",
@@ -61,6 +62,15 @@ __all__ = [
 #: Why the rule tables are not written for a generic layer.
 SKIPPED = "rules.md, rules.csv: not written (the rule tables are laid out like Table 1: two inputs, one output, " \
     "Gaussian terms, constant rules, and a rule table)"
+
+
+def __getattr__(name: str):
+    """``neurofuzzy.export.to_onnx`` is imported on first use, so that the core import needs no ``onnx``."""
+    if name == "to_onnx":
+        from neurofuzzy.export.onnx import to_onnx
+
+        return to_onnx
+    raise AttributeError(f"module 'neurofuzzy.export' has no attribute {name!r}")
 
 
 def is_table_controller(layer: FuzzyLayer) -> bool:

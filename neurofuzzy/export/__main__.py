@@ -20,6 +20,7 @@ import torch
 
 from neurofuzzy.export import SKIPPED, export_all, is_table_controller
 from neurofuzzy.export.fis import FisFormatError, read_fis
+from neurofuzzy.extras import MissingExtraError
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, load_controller
 from neurofuzzy.shipped import resolve_path
 
@@ -52,6 +53,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"note: {SKIPPED}", file=sys.stderr)
         if args.onnx is not None:
             written["onnx"] = to_onnx(layer, args.onnx)
+    except MissingExtraError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
     except (ControllerFileError, FisFormatError) as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)  # these name the file and the entry already
         return 2

@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from neurofuzzy.atomic import atomic_path
+from neurofuzzy.extras import require
 from neurofuzzy.fuzzy.validity import require_valid
 
 #: Opset of the graph; 17 is read by every onnxruntime since 1.12.
@@ -47,6 +48,7 @@ def to_onnx(
         ValueError: when the layer's parameters are not all finite, or (a fuzzy layer) degenerate
             (:func:`check_exportable`); nothing is written.
     """
+    require("onnx", "onnx", "ONNX export")  # torch.onnx.export writes through the onnx package
     m = n_inputs if n_inputs is not None else getattr(layer, "n_inputs", None)
     if m is None:
         raise ValueError("to_onnx: pass n_inputs for a layer without an n_inputs attribute")

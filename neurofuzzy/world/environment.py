@@ -59,11 +59,10 @@ import math
 import os
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 import torch
-from gymnasium import spaces
 
+from neurofuzzy.extras import require
 from neurofuzzy.world.navigation import (
     DEFAULT_CONFIG,
     RobotConfig,
@@ -76,6 +75,9 @@ from neurofuzzy.world.navigation import (
 from neurofuzzy.world.scenarios import Scenarios, generate_cluttered, load_scenarios
 from neurofuzzy.world.scene import Scene
 from neurofuzzy.world.simulator import integrate
+
+gym = require("gymnasium", "envs", "the Gymnasium environment")
+spaces = require("gymnasium.spaces", "envs", "the Gymnasium environment")
 
 THETA_REP_LIMIT = 135.0  # deg, the output universe
 #: Without a suite, scenarios are generated this many at a time (one seed from ``np_random`` per batch).
