@@ -33,7 +33,7 @@ from neurofuzzy.export.system import FuzzySystem, Variant, describe, to_layer
 from neurofuzzy.export.tables import rules_csv, rules_markdown
 from neurofuzzy.fuzzy.extraction import extract_rules
 from neurofuzzy.fuzzy.interpretability import interpretability_report, report_markdown
-from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 from neurofuzzy.fuzzy.validity import InvalidLayerError, require_valid
 
 __all__ = [
@@ -107,7 +107,7 @@ def export_all(
     extraction = extract_rules(layer)
     system = describe(layer, name=name, variant=variant)
     texts = {
-        "rules.md": rules_markdown(extraction, shared=isinstance(layer, SharedTermLayer))
+        "rules.md": rules_markdown(extraction, shared=layer.shares_terms)
         + "\n" + report_markdown(interpretability_report(layer)),
         "rules.csv": rules_csv(extraction),
         "controller.fis": fis_text(system),

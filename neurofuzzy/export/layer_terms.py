@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import torch
 
 from neurofuzzy.export.system import check_name
-from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 from neurofuzzy.fuzzy.variables import term_name, variables_of
 
 
@@ -70,7 +70,7 @@ def layer_terms(
         raise ValueError(f"variable names must be unique, got {input_names + output_names}")
     for n in [name, *input_names, *output_names]:
         check_name(n, "system and variable names")
-    if isinstance(layer, SharedTermLayer):
+    if layer.shares_terms:
         slopes = layer.term_slopes
         centres, widths = _rows(layer.term_centres), _rows(layer.term_widths)
         terms = [list(range(layer.offsets[m], layer.offsets[m + 1])) for m in range(m_in)]

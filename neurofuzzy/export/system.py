@@ -130,7 +130,7 @@ def describe(layer: FuzzyLayer, name: str = "neurofuzzy", variant: Variant = "au
     inputs = []
     for m, variable in enumerate(base.inputs):
         universe = (float(variable.universe[0]), float(variable.universe[1]))
-        if isinstance(layer, SharedTermLayer) and variant != "per-rule":
+        if layer.shares_terms and variant != "per-rule":
             tuned_c = layer.term_centres.detach().cpu().double()[layer.term_slice(m)].tolist()
             tuned_w = layer.term_widths.detach().cpu().double()[layer.term_slice(m)].tolist()
             terms = tuple(Term(t.name, c, w) for t, c, w in zip(variable.terms, tuned_c, tuned_w, strict=True))

@@ -41,7 +41,7 @@ def controller_document(layer: FuzzyLayer, rulebase: RuleBase | None = None) -> 
             require_paper_variant(layer, "a controller.json with a rule table")
         return generic_document(layer, FORMAT)
     base = layer_rulebase(layer, rulebase)
-    if isinstance(layer, SharedTermLayer):
+    if layer.shares_terms:
         return _shared_document(layer, base)
     rows, cols = base.inputs[base.row_input], base.inputs[base.column_input]
     centres = layer.centres.detach().cpu().double().tolist()

@@ -37,7 +37,7 @@ def _rows(t: torch.Tensor) -> list:
 def generic_document(layer: FuzzyLayer, format_name: str) -> dict:
     """The JSON document of any layer (see the module docstring)."""
     v = variables_of(layer)
-    shared = isinstance(layer, SharedTermLayer)
+    shared = layer.shares_terms
     doc = {
         "format": format_name, "layout": LAYOUT, "terms": "shared" if shared else "per-rule",
         "dtype": str(layer.singletons.dtype).removeprefix("torch."), "membership": layer.membership,

@@ -1,5 +1,5 @@
 """Eq. 17 for every layer variant: Gaussian or gbell memberships, zero- or first-order consequents, per-rule or
-shared terms, without autograd.
+shared terms, without autograd: every form of eq. 17 in one module.
 
 With the normalised firing strengths w_bn, the rule outputs f_bnk (:func:`~neurofuzzy.fuzzy.consequents.rule_outputs`)
 and the errors e_bk = s_b (y_bk - y_dbk) (s_b the sample weights) of V = (1/B) sum_b s_b 1/2 sum_k (y_bk - y_dbk)^2,
@@ -11,8 +11,9 @@ and the errors e_bk = s_b (y_bk - y_dbk) (s_b the sample weights) of V = (1/B) s
 for every membership parameter theta (centre, width, slope; see
 :func:`~neurofuzzy.fuzzy.memberships.log_membership_derivatives`).
 For the paper's layer (Gaussian, singletons) this is eq. 17 as written (f_bnk = c_nk); for shared terms a term's
-gradient is the sum over the (rule, input) pairs that use it. :func:`~neurofuzzy.fuzzy.equations.manual_gradients`
-stays the fast path of the paper's layer.
+gradient is the sum over the (rule, input) pairs that use it (each layer's ``gather_rule_gradient``).
+:func:`eq17_gradients` is the paper's fast path (:func:`~neurofuzzy.fuzzy.equations.manual_gradients`, Gaussian
+and zero order) for either storage.
 """
 
 from __future__ import annotations
@@ -21,30 +22,39 @@ import torch
 from torch import nn
 
 from neurofuzzy.fuzzy.consequents import rule_outputs
+from neurofuzzy.fuzzy.equations import manual_gradients
+from neurofuzzy.fuzzy.layer_base import FuzzyLayerBase as FuzzyLayer
 from neurofuzzy.fuzzy.memberships import log_membership, log_membership_derivatives
-from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
 
-PER_RULE_PREMISE = ("centres", "widths", "slopes")
-SHARED_PREMISE = ("term_centres", "term_widths", "term_slopes")
-CONSEQUENTS = ("singletons", "coefficients")
 #: Rows per chunk: bounds the ``(C, N, M)`` intermediates.
 CHUNK = 16384
 
 
 def premise_parameters(layer: FuzzyLayer) -> dict[str, nn.Parameter]:
     """The membership parameters the layer has, by name: per rule ``(N, M)`` or per shared term ``(T,)``."""
-    names = SHARED_PREMISE if isinstance(layer, SharedTermLayer) else PER_RULE_PREMISE
-    return {n: layer._parameters[n] for n in names if layer._parameters.get(n) is not None}
+    return layer.premise_parameters()
 
 
 def consequent_parameters(layer: FuzzyLayer) -> dict[str, nn.Parameter]:
     """``singletons`` ``(N, K)`` and, for order 1, ``coefficients`` ``(N, M, K)``."""
-    return {n: layer._parameters[n] for n in CONSEQUENTS if layer._parameters.get(n) is not None}
+    return layer.consequent_parameters()
 
 
 def named_parameter_groups(layer: FuzzyLayer) -> dict[str, nn.Parameter]:
     """Premise then consequent parameters, by name (the keys of :func:`eq17`)."""
-    return {**premise_parameters(layer), **consequent_parameters(layer)}
+    return layer.named_parameter_groups()
+
+
+@torch.no_grad()
+def eq17_gradients(
+    layer: FuzzyLayer, x: torch.Tensor, y_target: torch.Tensor, weights: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Eq. 17 of the paper's layer (Gaussian, zero order) for either storage, shaped like its
+    ``parameter_groups()``: :func:`~neurofuzzy.fuzzy.equations.manual_gradients` on the ``(N, M)`` per-rule
+    views, mapped onto the stored parameters (for shared terms a term's gradient is the sum over the (rule,
+    input) pairs that use it: the chain rule through the gather)."""
+    d_a, d_b, d_c = manual_gradients(layer, x, y_target, weights)  # type: ignore[arg-type]
+    return layer.gather_rule_gradient(d_a), layer.gather_rule_gradient(d_b), d_c
 
 
 @torch.no_grad()
@@ -87,10 +97,7 @@ def eq17(
         if d_p is not None:
             d_p += torch.einsum("cn,cm,ck->nmk", w, xs, err)
     dtype = layer.singletons.dtype  # gradients come back in the parameters' dtype (summed over terms before)
-    grads = [g / n_samples for g in premise]
-    if isinstance(layer, SharedTermLayer):
-        grads = [layer.sum_over_terms(g) for g in grads]
-    grads = [g.to(dtype) for g in grads]
+    grads = [layer.gather_rule_gradient(g / n_samples).to(dtype) for g in premise]
     out = dict(zip(premise_parameters(layer), grads, strict=True))
     out["singletons"] = (d_r / n_samples).to(dtype)
     if d_p is not None:

@@ -106,7 +106,7 @@ def to_raw_units_(
     """
     x_mean, x_scale = x_mean.to(layer.singletons), x_scale.to(layer.singletons)
     y_mean, y_scale = y_mean.to(layer.singletons), y_scale.to(layer.singletons)
-    if isinstance(layer, SharedTermLayer):
+    if layer.shares_terms:
         counts = torch.tensor(layer.term_counts, device=x_mean.device)
         input_of_term = torch.repeat_interleave(torch.arange(layer.n_inputs, device=x_mean.device), counts)
         mean, scale = x_mean[input_of_term], x_scale[input_of_term]

@@ -28,7 +28,7 @@ import numpy as np
 
 from neurofuzzy.fuzzy.controller_file import layer_rulebase
 from neurofuzzy.fuzzy.extraction import extract_rules, gaussian, jaccard_similarity
-from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 
 #: A tuned Gaussian less similar than this to every preset term counts as a spike.
 SPIKE_SIMILARITY = 0.02
@@ -40,7 +40,7 @@ def _groups(layer: FuzzyLayer, m: int) -> list[list[tuple[float, float]]]:
     """The Gaussians (centre, width) of input m, grouped by the term of their cell, in term order."""
     base = layer_rulebase(layer)
     n_terms = len(base.inputs[m].terms)
-    if isinstance(layer, SharedTermLayer):
+    if layer.shares_terms:
         s = layer.term_slice(m)
         c = layer.term_centres.detach().cpu().double()[s].tolist()
         w = layer.term_widths.detach().cpu().double()[s].tolist()
@@ -76,7 +76,7 @@ def input_report(layer: FuzzyLayer, m: int) -> dict[str, Any]:
         "largest_neighbour_similarity": float(similarity),
         "crossings": [float(c) for c in crossings],
     }
-    if isinstance(layer, SharedTermLayer):
+    if layer.shares_terms:
         report["terms"] = [
             {"name": t.name, "centre": group[0][0], "width": group[0][1]}
             for t, group in zip(variable.terms, groups, strict=True)
@@ -87,7 +87,7 @@ def input_report(layer: FuzzyLayer, m: int) -> dict[str, Any]:
 def interpretability_report(layer: FuzzyLayer) -> dict[str, Any]:
     """The whole report of a controller with a rule base: JSON-ready (plain numbers, strings, lists, dicts)."""
     base = layer_rulebase(layer)
-    shared = isinstance(layer, SharedTermLayer)
+    shared = layer.shares_terms
     report: dict[str, Any] = {
         "layout": "shared" if shared else "per-rule",
         "parameters": sum(p.numel() for p in layer.parameters()),

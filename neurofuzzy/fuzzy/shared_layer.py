@@ -3,8 +3,9 @@
 Every input m has its own T_m terms (a centre and a width each); rule n uses one term per input, given by an
 ``(N, M)`` table of term indices (its cell of the rule table). Only the terms and the singletons are
 parameters: P = 2 sum_m T_m + N K (41 for the paper's 7 + 3 terms and 21 rules, instead of 2NM + NK = 105).
-The forward pass is :class:`~neurofuzzy.fuzzy.layer.TSFuzzyLayer`'s own, applied to the per-rule centres and
-widths the table expands the terms into, so both layers give the same output for tied parameters.
+The forward pass is :class:`~neurofuzzy.fuzzy.layer_base.FuzzyLayerBase`'s, shared with
+:class:`~neurofuzzy.fuzzy.layer.TSFuzzyLayer` and applied to the per-rule centres and widths the table expands
+the terms into, so both layers give the same output for tied parameters.
 
 With ``constrained=True`` the terms of every input are kept a *strong partition* of its universe
 (:class:`PartitionConstraints`, :func:`project_partition_`): call :meth:`SharedTermLayer.constrain_` after
@@ -21,16 +22,9 @@ import torch
 from torch import nn
 
 from neurofuzzy.fuzzy.consequents import check_order
-from neurofuzzy.fuzzy.equations import manual_gradients
-from neurofuzzy.fuzzy.layer import (
-    SLOPE_FLOOR,
-    WIDTH_FLOOR,
-    TSFuzzyLayer,
-    crossing_width,
-    require_paper_variant,
-    reset_extra_parameters_,
-    variant_repr,
-)
+from neurofuzzy.fuzzy.gradients import eq17_gradients
+from neurofuzzy.fuzzy.layer import crossing_width
+from neurofuzzy.fuzzy.layer_base import SLOPE_FLOOR, WIDTH_FLOOR, FuzzyLayerBase
 from neurofuzzy.fuzzy.memberships import check_membership
 
 #: Smallest distance between neighbouring centres, as a fraction of the preset spacing (hi - lo) / (T - 1).
@@ -118,7 +112,7 @@ def crossing_memberships(centres: torch.Tensor, widths: torch.Tensor) -> torch.T
     return torch.exp(-0.5 * (d / (widths[..., 1:] + widths[..., :-1])).square())
 
 
-class SharedTermLayer(nn.Module):
+class SharedTermLayer(FuzzyLayerBase):
     r"""Zero-order Takagi–Sugeno system whose rules share the terms of each input.
 
     Args:
@@ -201,12 +195,12 @@ class SharedTermLayer(nn.Module):
                 self.term_centres[s] = torch.linspace(lo, hi, t) if t > 1 else (lo + hi) / 2
                 self.term_widths[s] = max(crossing_width((hi - lo) / max(t - 1, 1)), self.width_floor)
             self.singletons.normal_()
-        reset_extra_parameters_(self)
+        self.reset_extra_parameters_()
 
     def extra_repr(self) -> str:
         return (
             f"term_counts={self.term_counts}, n_rules={self.n_rules}, n_outputs={self.n_outputs}, "
-            f"constrained={self.constrained}, width_floor={self.width_floor}" + variant_repr(self)
+            f"constrained={self.constrained}, width_floor={self.width_floor}" + self.variant_repr()
         )
 
     def term_slice(self, m: int) -> slice:
@@ -236,13 +230,18 @@ class SharedTermLayer(nn.Module):
         """``(N, M)`` slope of the gbell term each rule uses on each input (``None`` for Gaussians)."""
         return None if self.term_slopes is None else self.term_slopes[self.rule_index]
 
-    prepare_input = TSFuzzyLayer.prepare_input
-    differences = TSFuzzyLayer.differences
-    log_firing = TSFuzzyLayer.log_firing
-    log_firing_from_differences = TSFuzzyLayer.log_firing_from_differences
-    firing_strengths = TSFuzzyLayer.firing_strengths
-    forward = TSFuzzyLayer.forward
-    infer = TSFuzzyLayer.infer
+    # --- storage -----------------------------------------------------------------------------------------
+
+    shares_terms = True
+
+    def premise_parameters(self) -> dict[str, nn.Parameter]:
+        """``term_centres``, ``term_widths`` (and ``term_slopes`` for gbell), each ``(T,)``."""
+        found = {"term_centres": self.term_centres, "term_widths": self.term_widths, "term_slopes": self.term_slopes}
+        return {name: p for name, p in found.items() if p is not None}
+
+    def gather_rule_gradient(self, per_rule: torch.Tensor) -> torch.Tensor:
+        """``(N, M) -> (T,)``: :meth:`sum_over_terms`."""
+        return self.sum_over_terms(per_rule)
 
     # --- constraints -------------------------------------------------------------------------------------
 
@@ -290,26 +289,7 @@ class SharedTermLayer(nn.Module):
         return problems
 
     # --- flat parameter vectors (for black-box tuners: P candidates at once) ------------------------------
-
-    @property
-    def n_flat(self) -> int:
-        """D = 2T + NK: length of :meth:`flat_parameters`."""
-        return 2 * self.offsets[-1] + self.n_rules * self.n_outputs
-
-    def flat_parameters(self) -> torch.Tensor:
-        """``(D,)`` = [term_centres (T), term_widths (T), singletons (N*K, row-major)], detached (Gaussian,
-        zero-order layers: the vector has no room for gbell slopes or linear coefficients)."""
-        require_paper_variant(self, "flat_parameters (black-box tuning)")
-        return torch.cat([self.term_centres, self.term_widths, self.singletons.reshape(-1)]).detach().clone()
-
-    @torch.no_grad()
-    def load_flat_(self, theta: torch.Tensor) -> None:
-        """Set the parameters from a ``(D,)`` vector laid out as :meth:`flat_parameters`."""
-        t = self.offsets[-1]
-        theta = theta.to(self.singletons)
-        self.term_centres.copy_(theta[:t])
-        self.term_widths.copy_(theta[t : 2 * t])
-        self.singletons.copy_(theta[2 * t :].reshape(self.n_rules, self.n_outputs))
+    # flat_parameters / load_flat_ / n_flat are the base's: [term_centres (T), term_widths (T), singletons (N*K)].
 
     def expand(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Per-rule parameters of P candidates: ``(P, D) -> (P, N, M), (P, N, M), (P, N, K)``.
@@ -335,36 +315,27 @@ class SharedTermLayer(nn.Module):
         return theta
 
 
-#: Either layer: what the trainers, the controller file, the exports and the views accept.
-FuzzyLayer = TSFuzzyLayer | SharedTermLayer
+__all__ = [
+    "FuzzyLayer",
+    "PartitionConstraints",
+    "SharedTermLayer",
+    "constrain_",
+    "crossing_memberships",
+    "eq17_gradients",
+    "parameter_groups",
+    "project_partition_",
+]
+
+#: Any of the layers: what the trainers, the controller file, the exports and the views accept.
+FuzzyLayer = FuzzyLayerBase
 
 
 def parameter_groups(layer: FuzzyLayer) -> tuple[nn.Parameter, nn.Parameter, nn.Parameter]:
-    """The layer's (centres, widths, singletons) parameters: per rule ``(N, M)``, or per term ``(T,)``."""
-    if isinstance(layer, SharedTermLayer):
-        return layer.term_centres, layer.term_widths, layer.singletons
-    return layer.centres, layer.widths, layer.singletons
-
-
-@torch.no_grad()
-def eq17_gradients(
-    layer: FuzzyLayer, x: torch.Tensor, y_target: torch.Tensor, weights: torch.Tensor | None = None
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Eq. 17 for either layer, shaped like :func:`parameter_groups`.
-
-    For shared terms, a term's gradient is the sum of the eq. 17 gradients of every (rule, input) that uses it:
-    :func:`~neurofuzzy.fuzzy.equations.manual_gradients` on the expanded ``(N, M)`` parameters, scatter-added
-    over ``rule_index`` (the chain rule through the gather).
-    """
-    d_a, d_b, d_c = manual_gradients(layer, x, y_target, weights)  # type: ignore[arg-type]
-    if not isinstance(layer, SharedTermLayer):
-        return d_a, d_b, d_c
-    return layer.sum_over_terms(d_a), layer.sum_over_terms(d_b), d_c
+    """The layer's (centres, widths, singletons) parameters: :meth:`FuzzyLayerBase.parameter_groups`."""
+    return layer.parameter_groups()
 
 
 def constrain_(layer: FuzzyLayer) -> None:
-    """After an update: the width floor (per-rule layer), or the width floor and the partition (shared)."""
-    if isinstance(layer, SharedTermLayer):
-        layer.constrain_()
-    else:
-        layer.clamp_widths_()
+    """After an update: :meth:`FuzzyLayerBase.constrain_` (the width floor, and the partition of shared terms)."""
+    layer.constrain_()
+

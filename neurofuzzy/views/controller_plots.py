@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from neurofuzzy.fuzzy.controller_file import RuleBase, layer_rulebase
 from neurofuzzy.fuzzy.extraction import gaussian
 from neurofuzzy.fuzzy.interpretability import input_report
-from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 
 #: Smallest font size in these figures, points.
 FONT = 8
@@ -53,7 +53,7 @@ def _draw_memberships(ax: Axes, layer: FuzzyLayer, base: RuleBase, m: int, title
     for i, term in enumerate(var.terms):
         ax.plot(x, gaussian(x, term.centre, term.width), ls="--", lw=1.0, color="0.55",
                 label="preset terms" if i == 0 else None)
-    if isinstance(layer, SharedTermLayer):
+    if layer.shares_terms:
         s = layer.term_slice(m)
         tc = layer.term_centres.detach().to("cpu", torch.float64)[s].numpy()
         tw = layer.term_widths.detach().to("cpu", torch.float64)[s].numpy()
