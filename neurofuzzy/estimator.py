@@ -126,7 +126,7 @@ class ANFISRegressor(RegressorMixin, BaseEstimator):
             :class:`~neurofuzzy.fuzzy.shared_layer.SharedTermLayer`, float64, in the data's units.
         history_: per epoch ``loss`` (V on standardised targets), ``rmse`` and ``val_rmse`` in the target's unit.
         best_epoch_, n_features_in_, fit_time_ (seconds), feature_ranges_ (``[(min, max)]`` of each input on the
-        training rows: the universes for :func:`neurofuzzy.export.generic_fis.write_layer_fis`).
+        training rows: the universes for :func:`neurofuzzy.export.fis.write_layer_fis`).
     """
 
     def __init__(

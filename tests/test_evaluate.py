@@ -8,7 +8,7 @@ import torch
 
 from neurofuzzy.evaluate import evaluate
 from neurofuzzy.export import export_all
-from neurofuzzy.export.generic_fis import write_layer_fis
+from neurofuzzy.export.fis import write_layer_fis
 from neurofuzzy.fuzzy.controller_file import paper_controller, save_controller
 from neurofuzzy.fuzzy.grid import grid_layer
 from neurofuzzy.world.evaluation import evaluate_controller, format_table, run_controller

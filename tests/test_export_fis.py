@@ -229,7 +229,7 @@ MF2 = 'one':'constant',1
     system = parse_fis(text)
     assert system.inputs[0].terms[1].centre == 10.0 and system.inputs[0].terms[1].width == 3.0
     assert [t.value for t in system.output.terms] == [0.0, 1.0]
-    assert system.rules == (((0,), 0), ((1,), 1))
+    assert system.rules == (((0,), (0,)), ((1,), (1,)))
 
 
 def _paper_fis() -> list[str]:

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from neurofuzzy.export.fis import FisFormatError, read_fis
-from neurofuzzy.export.generic_fis import write_layer_fis
+from neurofuzzy.export.fis import write_layer_fis
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
 from neurofuzzy.fuzzy.variables import attach_variables

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from neurofuzzy.export.generic_fis import layer_fis_text, write_layer_fis
+from neurofuzzy.export.fis import layer_fis_text, write_layer_fis
 from tests.test_export_fis import octave_evalfis, run_octave
 from tests.test_layer_variants import make_layer
 

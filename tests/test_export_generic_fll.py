@@ -12,7 +12,7 @@ import torch
 
 from neurofuzzy.export.__main__ import main as export_main
 from neurofuzzy.export.fis import read_fis
-from neurofuzzy.export.generic_fll import layer_fll_text, write_layer_fll
+from neurofuzzy.export.fll import layer_fll_text, write_layer_fll
 from neurofuzzy.fuzzy.controller_file import save_controller
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
@@ -80,9 +80,9 @@ def test_text_holds_bell_linear_and_one_conclusion_per_output():
     layer = wide_layer("gbell", 1, "shared", 2)
     text = layer_fll_text(layer)
     c, w, s = (float(t[0].detach()) for t in (layer.term_centres, layer.term_widths, layer.term_slopes))
-    assert f"  term: mf1 Bell {c:.17g} {w:.17g} {s:.17g}" in text.splitlines()
+    assert f"  term: mf1 Bell {c!r} {w!r} {s!r}" in text.splitlines()  # repr: the shortest exact text
     p, r = layer.coefficients[0, :, 1].tolist(), float(layer.singletons[0, 1].detach())
-    assert f"  term: rule1 Linear {' '.join(f'{v:.17g}' for v in [*p, r])}" in text  # of OutputVariable y2
+    assert f"  term: rule1 Linear {' '.join(repr(float(v)) for v in [*p, r])}" in text  # of OutputVariable y2
     assert text.count("OutputVariable:") == 2 and text.count("  term: rule1 Linear") == 2
     assert "  rule: if x1 is mf1 and x2 is mf1 and x3 is mf1 then y1 is rule1 and y2 is rule1" in text
     with pytest.raises(ValueError, match="names"):

@@ -176,5 +176,5 @@ def test_formats_without_slopes_or_linear_consequents_refuse_clearly(tmp_path, m
         save_controller(layer, tmp_path / "c.json", rulebase=paper_controller().rulebase)
     layer.rulebase = paper_controller().rulebase
     with pytest.raises(ValueError, match=r"\.fis/\.fll export holds Gaussian"):
-        describe(layer)  # the Table-1 writers; neurofuzzy.export.generic_fis / generic_fll write any variant
+        describe(layer)  # the Table-1 description; layer_system describes any variant
     assert list(tmp_path.iterdir()) == []

@@ -10,10 +10,11 @@
 ``controller.fll`` fuzzylite Takagi–Sugeno engine (:mod:`neurofuzzy.export.fll`)
 ================== =====================================================================================
 
-A layer without a Table-1 rule base, or with gbell terms, linear consequents or several outputs (an
-``ANFISRegressor``'s ``layer_``, a generic ``controller.json`` or ``.fis``) gets ``controller.fis`` and
-``controller.fll`` from :mod:`neurofuzzy.export.generic_fis` and :mod:`neurofuzzy.export.generic_fll`; the rule
-tables, laid out like Table 1, are then not written (:data:`SKIPPED` says why). A degenerate layer
+Every layer is first described once (:class:`~neurofuzzy.export.system.FuzzySystem`): a Table-1 controller by
+:func:`~neurofuzzy.export.system.describe`, any other layer (gbell terms, linear consequents, several outputs:
+an ``ANFISRegressor``'s ``layer_``, a generic ``controller.json`` or ``.fis``) by
+:func:`~neurofuzzy.export.system.layer_system`; one writer per format writes either. The rule tables, laid out
+like Table 1, are written for Table-1 controllers only (:data:`SKIPPED` says why). A degenerate layer
 (:func:`neurofuzzy.fuzzy.validity.check_layer`) is refused before anything is written.
 
 Command line: ``python -m neurofuzzy.export CONTROLLER --to DIR``.
@@ -25,11 +26,25 @@ import os
 from pathlib import Path
 
 from neurofuzzy.atomic import write_text_atomic
-from neurofuzzy.export.fis import FisFormatError, fis_text, parse_fis, read_fis, write_fis
-from neurofuzzy.export.fll import fll_text, write_fll
-from neurofuzzy.export.generic_fis import layer_fis_text, write_layer_fis
-from neurofuzzy.export.generic_fll import layer_fll_text, write_layer_fll
-from neurofuzzy.export.system import FuzzySystem, Variant, describe, to_layer
+from neurofuzzy.export.fis import (
+    FisFormatError,
+    fis_text,
+    layer_fis_text,
+    parse_fis,
+    read_fis,
+    write_fis,
+    write_layer_fis,
+)
+from neurofuzzy.export.fll import fll_text, layer_fll_text, write_fll, write_layer_fll
+from neurofuzzy.export.system import (
+    FuzzySystem,
+    Variant,
+    describe,
+    is_table_controller,
+    layer_system,
+    system_of,
+    to_layer,
+)
 from neurofuzzy.export.tables import rules_csv, rules_markdown
 from neurofuzzy.fuzzy.extraction import extract_rules
 from neurofuzzy.fuzzy.interpretability import interpretability_report, report_markdown
@@ -41,6 +56,8 @@ __all__ = [
     "FuzzySystem",
     "InvalidLayerError",
     "is_table_controller",
+    "layer_system",
+    "system_of",
     "layer_fis_text",
     "layer_fll_text",
     "describe",
@@ -73,11 +90,6 @@ def __getattr__(name: str):
     raise AttributeError(f"module 'neurofuzzy.export' has no attribute {name!r}")
 
 
-def is_table_controller(layer: FuzzyLayer) -> bool:
-    """Whether ``layer`` is one of the robot's Table-1 controllers (Gaussian, zero order, K = 1, a rule base)."""
-    return layer.membership == "gaussian" and layer.order == 0 and layer.n_outputs == 1 and layer.rulebase is not None
-
-
 def export_all(
     layer: FuzzyLayer, out_dir: str | os.PathLike, name: str = "neurofuzzy", variant: Variant = "auto"
 ) -> dict[str, Path]:
@@ -99,13 +111,10 @@ def export_all(
     """
     out = Path(out_dir)
     require_valid(layer, f"{out}: nothing written")
+    system = system_of(layer, name=name, variant=variant)
     if not is_table_controller(layer):
-        if variant != "auto":
-            raise ValueError(f"variant {variant!r} applies to Table-1 controllers; this layer is generic")
-        texts = {"controller.fis": layer_fis_text(layer, name=name), "controller.fll": layer_fll_text(layer, name=name)}
-        return _write_all(out, texts)
+        return _write_all(out, {"controller.fis": fis_text(system), "controller.fll": fll_text(system)})
     extraction = extract_rules(layer)
-    system = describe(layer, name=name, variant=variant)
     texts = {
         "rules.md": rules_markdown(extraction, shared=layer.shares_terms)
         + "\n" + report_markdown(interpretability_report(layer)),

@@ -3,8 +3,9 @@
 Accepted: a Sugeno system with product AND and weighted-average defuzzification; inputs whose MFs are all
 ``gaussmf [sigma c]`` or all ``gbellmf [a b c]``; any number of outputs, each MF ``constant [r]`` or
 ``linear [p_1 ... p_M r]`` (a file with a linear MF gives a first-order layer, its constants having p = 0);
-AND rules of weight 1 naming one MF of every input and one MF of every output. The layer built
-(:func:`layer_of`):
+AND rules of weight 1 naming one MF of every input and one MF of every output. A file is parsed into the one
+fuzzy-system description of the exports (:class:`~neurofuzzy.export.system.FuzzySystem`), and the layer built
+from it (:func:`~neurofuzzy.export.system.to_layer`):
 
 - a file laid out like Table 1 (two Gaussian inputs, one constant output, the grid of rules in order:
   :func:`neurofuzzy.export.system.rulebase_of`) gives a :class:`SharedTermLayer` with that rule base, as before;
@@ -26,12 +27,10 @@ from pathlib import Path
 
 import torch
 
-from neurofuzzy.export.system import ConstantTerm, FuzzySystem, SystemInput, SystemOutput, rulebase_of, to_layer
-from neurofuzzy.fuzzy.controller_file import Term
-from neurofuzzy.fuzzy.layer import WIDTH_FLOOR, TSFuzzyLayer
-from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.export.system import FuzzySystem, OutputTerm, SystemOutput, system_input, to_layer
+from neurofuzzy.fuzzy.rule_base import Term
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 from neurofuzzy.fuzzy.validity import check_layer
-from neurofuzzy.fuzzy.variables import attach_variables
 
 
 class FisFormatError(ValueError):
@@ -48,7 +47,9 @@ class FisFormatError(ValueError):
 
 
 @dataclass(frozen=True)
-class MF:
+class _ParsedMF:
+    """An MF line as parsed, kept with its line number for the messages."""
+
     name: str
     kind: str  # gaussmf, gbellmf, constant, linear
     params: tuple[float, ...]
@@ -56,20 +57,22 @@ class MF:
 
 
 @dataclass(frozen=True)
-class Variable:
+class _Variable:
     name: str
     range: tuple[float, float]
-    mfs: tuple[MF, ...]
+    mfs: tuple[_ParsedMF, ...]
 
 
-@dataclass(frozen=True)
-class FisFile:
-    """A parsed ``.fis``: ``rules[n] = (antecedent, consequent)``, 0-based MF indices per input and per output."""
+def _input_term(mf: _ParsedMF) -> Term:
+    if mf.kind == "gaussmf":  # [sigma centre]
+        return Term(mf.name, mf.params[1], mf.params[0])
+    return Term(mf.name, mf.params[2], mf.params[0], mf.params[1])  # gbellmf [a b c]
 
-    name: str
-    inputs: tuple[Variable, ...]
-    outputs: tuple[Variable, ...]
-    rules: tuple[tuple[tuple[int, ...], tuple[int, ...]], ...]
+
+def _output_term(mf: _ParsedMF) -> OutputTerm:
+    if mf.kind == "constant":
+        return OutputTerm(mf.name, mf.params[0])
+    return OutputTerm(mf.name, mf.params[-1], tuple(mf.params[:-1]))  # linear [p_1 ... p_M r]
 
 
 _SECTION = re.compile(r"^\[\s*([A-Za-z]+)\s*(\d*)\s*\]$")
@@ -193,7 +196,7 @@ def _mf_problem(kind: str, params: list[float], output: bool, m_in: int) -> str 
     return None
 
 
-def _variable(p: _Parser, sections: dict, section: str, output: bool, m_in: int) -> Variable | None:
+def _variable(p: _Parser, sections: dict, section: str, output: bool, m_in: int) -> _Variable | None:
     header, keys = sections[section]
     line, value = _need(p, sections, section, "Name")
     name = p.text(value, line, "Name") if line is not None else None
@@ -220,7 +223,7 @@ def _variable(p: _Parser, sections: dict, section: str, output: bool, m_in: int)
         if problem:
             p.add(line, f"MF{j}: {problem}")
             continue
-        mfs.append(MF(mf_name, kind, tuple(params), line))
+        mfs.append(_ParsedMF(mf_name, kind, tuple(params), line))
     if n_mfs is not None:
         extra = sorted(set(keys) - {"Name", "Range", "NumMFs"} - {f"MF{j}" for j in range(1, n_mfs + 1)})
         for key in extra:
@@ -230,7 +233,7 @@ def _variable(p: _Parser, sections: dict, section: str, output: bool, m_in: int)
         p.add(header, f"[{section}]: MF name {dup!r} given twice")
     if None in (name, bounds, n_mfs) or len(mfs) != n_mfs:
         return None
-    return Variable(name, (bounds[0], bounds[1]), tuple(mfs))
+    return _Variable(name, (bounds[0], bounds[1]), tuple(mfs))
 
 
 def _rule(p: _Parser, line: int, raw: str, inputs: list, outputs: list, complete: bool) -> tuple | None:
@@ -271,8 +274,9 @@ def _rule(p: _Parser, line: int, raw: str, inputs: list, outputs: list, complete
     return tuple(indices) if ok and len(indices) == 2 and weight is not None and connection is not None else None
 
 
-def parse_fis_file(text: str, path: str | os.PathLike = "<text>") -> FisFile:
-    """Parse ``.fis`` text; raises :class:`FisFormatError` listing every problem (see the module docstring)."""
+def parse_fis_file(text: str, path: str | os.PathLike = "<text>") -> FuzzySystem:
+    """Parse ``.fis`` text of any variant into a :class:`~neurofuzzy.export.system.FuzzySystem`; raises
+    :class:`FisFormatError` listing every problem (see the module docstring)."""
     p = _Parser(path)
     sections = _sections(p, text)
     if "System" not in sections:
@@ -332,7 +336,13 @@ def parse_fis_file(text: str, path: str | os.PathLike = "<text>") -> FisFile:
                             "weighted average); use 'sum'")  # fmt: skip
     if p.problems:
         raise FisFormatError(path, None, "", _grouped(p.problems))
-    return FisFile(system_name, tuple(inputs), tuple(outputs), tuple(rules))
+    return FuzzySystem(
+        system_name,
+        tuple(system_input(v.name, v.range, tuple(_input_term(mf) for mf in v.mfs)) for v in inputs),
+        tuple(SystemOutput(v.name, v.range, tuple(_output_term(mf) for mf in v.mfs)) for v in outputs),
+        tuple(rules),
+        "gbell" if inputs[0].mfs[0].kind == "gbellmf" else "gaussian",
+    )
 
 
 def _grouped(problems: list[tuple[int | None, str]]) -> list[tuple[int | None, str]]:
@@ -349,61 +359,16 @@ def _grouped(problems: list[tuple[int | None, str]]) -> list[tuple[int | None, s
     return out
 
 
-def paper_system(fis: FisFile) -> FuzzySystem | None:
-    """The file as a zero-order Gaussian one-output :class:`FuzzySystem` (the Table-1 writers' form), else None."""
-    if len(fis.outputs) != 1 or any(mf.kind != "gaussmf" for v in fis.inputs for mf in v.mfs):
-        return None
-    if any(mf.kind != "constant" for mf in fis.outputs[0].mfs):
-        return None
-    inputs = tuple(SystemInput(v.name, v.range, tuple(Term(mf.name, mf.params[1], mf.params[0]) for mf in v.mfs))
-                   for v in fis.inputs)  # fmt: skip
-    out = fis.outputs[0]
-    output = SystemOutput(out.name, out.range, tuple(ConstantTerm(mf.name, mf.params[0]) for mf in out.mfs))
-    return FuzzySystem(fis.name, inputs, output, tuple((ante, cons[0]) for ante, cons in fis.rules))
+def paper_system(system: FuzzySystem) -> FuzzySystem | None:
+    """``system`` when it is in the robot's controllers' form (Gaussian inputs, one constant output), else None."""
+    return system if system.paper_form else None
 
 
-def layer_of(fis: FisFile, dtype: torch.dtype | None = None, device: torch.device | str | None = None) -> FuzzyLayer:
-    """The layer of a parsed file (see the module docstring for which one)."""
-    system = paper_system(fis)
-    if system is not None and rulebase_of(system) is not None:
-        return to_layer(system, dtype=dtype, device=device)
-    n_rules, m_in, k_out = len(fis.rules), len(fis.inputs), len(fis.outputs)
-    membership = "gbell" if fis.inputs[0].mfs[0].kind == "gbellmf" else "gaussian"
-    order = int(any(mf.kind == "linear" for v in fis.outputs for mf in v.mfs))
-    smallest = min(mf.params[0] for v in fis.inputs for mf in v.mfs)
-    kwargs = {"width_floor": min(WIDTH_FLOOR, smallest), "dtype": dtype, "device": device,
-              "membership": membership, "order": order}  # fmt: skip
-    per_rule = all(len(v.mfs) == n_rules for v in fis.inputs) and all(
-        ante == (n,) * m_in for n, (ante, _) in enumerate(fis.rules)
-    )
-    if per_rule:
-        layer = TSFuzzyLayer(m_in, n_rules, k_out, **kwargs)
-        mfs = [[v.mfs[n] for v in fis.inputs] for n in range(n_rules)]  # (N, M)
-    else:
-        counts = [len(v.mfs) for v in fis.inputs]
-        layer = SharedTermLayer(counts, [list(a) for a, _ in fis.rules], k_out, [v.range for v in fis.inputs],
-                                constrained=False, **kwargs)  # fmt: skip
-        mfs = [mf for v in fis.inputs for mf in v.mfs]  # (T,)
-    f64 = {"dtype": torch.float64}
-
-    def field(pick):
-        return torch.tensor([[pick(mf) for mf in row] for row in mfs] if per_rule else [pick(mf) for mf in mfs], **f64)
-
-    centre = (lambda mf: mf.params[1]) if membership == "gaussian" else (lambda mf: mf.params[2])
-    with torch.no_grad():
-        (layer.centres if per_rule else layer.term_centres).copy_(field(centre))
-        (layer.widths if per_rule else layer.term_widths).copy_(field(lambda mf: mf.params[0]))
-        if membership == "gbell":
-            (layer.slopes if per_rule else layer.term_slopes).copy_(field(lambda mf: mf.params[1]))
-        consequents = [[fis.outputs[k].mfs[cons[k]].params for k in range(k_out)] for _, cons in fis.rules]
-        layer.singletons.copy_(torch.tensor([[c[-1] for c in row] for row in consequents], **f64))
-        if order:
-            p = [[c[:-1] if len(c) > 1 else (0.0,) * m_in for c in row] for row in consequents]  # (N, K, M)
-            layer.coefficients.copy_(torch.tensor(p, **f64).permute(0, 2, 1))
-    term_names = None if per_rule else [[mf.name for mf in v.mfs] for v in fis.inputs]
-    ranges = [v.range if v.range[0] < v.range[1] else (v.range[0] - 1.0, v.range[1] + 1.0) for v in fis.inputs]
-    attach_variables(layer, [v.name for v in fis.inputs], ranges, [v.name for v in fis.outputs], term_names)
-    return layer
+def layer_of(
+    system: FuzzySystem, dtype: torch.dtype | None = None, device: torch.device | str | None = None
+) -> FuzzyLayer:
+    """The layer of a parsed file: :func:`~neurofuzzy.export.system.to_layer` (see the module docstring)."""
+    return to_layer(system, dtype=dtype, device=device)
 
 
 def read_fis(
@@ -421,8 +386,8 @@ def read_fis(
         raise FisFormatError(path, None, f"cannot read: {exc.strerror or exc}") from exc
     except UnicodeDecodeError as exc:
         raise FisFormatError(path, None, f"not a .fis text file: byte {exc.start} is not UTF-8 text") from exc
-    fis = parse_fis_file(text, path)
-    layer = layer_of(fis, dtype=torch.float64, device=device)  # checked as written, then in the dtype asked for
+    # checked as written (float64), then in the dtype asked for
+    layer = to_layer(parse_fis_file(text, path), dtype=torch.float64, device=device)
     for check_dtype in (torch.float64, dtype or torch.get_default_dtype()):
         problems = check_layer(layer.to(check_dtype))  # Module.to casts in place
         if problems:
@@ -437,9 +402,8 @@ def parse_fis(text: str, path: str | os.PathLike = "<text>") -> FuzzySystem:
     Raises:
         FisFormatError: as :func:`parse_fis_file`, and for a gbell, linear or several-output file.
     """
-    fis = parse_fis_file(text, path)
-    system = paper_system(fis)
-    if system is None:
+    system = parse_fis_file(text, path)
+    if not system.paper_form:
         raise FisFormatError(path, None, "gbellmf, linear or several outputs: a FuzzySystem holds gaussmf inputs "
                                          "and one constant output (read_fis reads this file)")  # fmt: skip
     return system

@@ -27,22 +27,35 @@ A Takagi–Sugeno engine::
       activation: General                every rule fires with its strength
       rule: if theta_obs is LL and d_obs is S then theta_rep is APP
 
-Numbers are written with ``repr`` (shortest exact float64 text).
+Any other layer is written from the same description (:func:`neurofuzzy.export.system.layer_system`): ``Bell
+CENTRE WIDTH SLOPE`` terms, ``Linear p_1 ... p_M r`` outputs, several output variables (rule n concludes MF n of
+each). Numbers are written with ``repr`` (shortest exact float64 text).
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
 
 from neurofuzzy.atomic import write_text_atomic
-from neurofuzzy.export.system import FuzzySystem, Variant, describe
+from neurofuzzy.export.system import FuzzySystem, Variant, format_number, layer_system, system_of
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 from neurofuzzy.fuzzy.validity import require_valid
 
+_num = format_number
 
-def _num(x: float) -> str:
-    return repr(float(x))
+
+def _input_term(term) -> str:  # noqa: ANN001 - a Term
+    if term.slope is None:
+        return f"Gaussian {_num(term.centre)} {_num(term.width)}"
+    return f"Bell {_num(term.centre)} {_num(term.width)} {_num(term.slope)}"
+
+
+def _output_term(term) -> str:  # noqa: ANN001 - an OutputTerm
+    if term.coefficients is None:
+        return f"Constant {_num(term.value)}"
+    return f"Linear {' '.join(_num(v) for v in [*term.coefficients, term.value])}"
 
 
 def fll_text(system: FuzzySystem) -> str:
@@ -55,19 +68,19 @@ def fll_text(system: FuzzySystem) -> str:
             f"  range: {_num(variable.range[0])} {_num(variable.range[1])}",
             "  lock-range: false",
         ]
-        lines += [f"  term: {t.name} Gaussian {_num(t.centre)} {_num(t.width)}" for t in variable.terms]
-    out = system.output
-    lines += [
-        f"OutputVariable: {out.name}",
-        "  enabled: true",
-        f"  range: {_num(out.range[0])} {_num(out.range[1])}",
-        "  lock-range: false",
-        "  aggregation: none",
-        "  defuzzifier: WeightedAverage TakagiSugeno",
-        "  default: nan",
-        "  lock-previous: false",
-    ]
-    lines += [f"  term: {t.name} Constant {_num(t.value)}" for t in out.terms]
+        lines += [f"  term: {t.name} {_input_term(t)}" for t in variable.terms]
+    for out in system.outputs:
+        lines += [
+            f"OutputVariable: {out.name}",
+            "  enabled: true",
+            f"  range: {_num(out.range[0])} {_num(out.range[1])}",
+            "  lock-range: false",
+            "  aggregation: none",
+            "  defuzzifier: WeightedAverage TakagiSugeno",
+            "  default: nan",
+            "  lock-previous: false",
+        ]
+        lines += [f"  term: {t.name} {_output_term(t)}" for t in out.terms]
     lines += [
         "RuleBlock: rules",
         "  enabled: true",
@@ -78,15 +91,35 @@ def fll_text(system: FuzzySystem) -> str:
     ]
     for ante, cons in system.rules:
         condition = " and ".join(f"{v.name} is {v.terms[i].name}" for v, i in zip(system.inputs, ante, strict=True))
-        lines.append(f"  rule: if {condition} then {out.name} is {out.terms[cons].name}")
+        conclusion = " and ".join(f"{o.name} is {o.terms[i].name}" for o, i in zip(system.outputs, cons, strict=True))
+        lines.append(f"  rule: if {condition} then {conclusion}")
     return "\n".join(lines) + "\n"
 
 
 def write_fll(
-    layer: FuzzyLayer, path: str | os.PathLike, name: str = "neurofuzzy", variant: Variant = "auto"
+    layer: FuzzyLayer, path: str | os.PathLike, name: str = "neurofuzzy", variant: Variant = "auto", **names
 ) -> Path:
-    """Write ``layer`` as a fuzzylite ``.fll`` file, atomically; a degenerate layer
-    (:func:`neurofuzzy.fuzzy.validity.check_layer`) is refused and nothing is written."""
+    """Write ``layer`` as a fuzzylite ``.fll`` file, atomically (:func:`neurofuzzy.export.system.system_of`); a
+    degenerate layer (:func:`neurofuzzy.fuzzy.validity.check_layer`) is refused and nothing is written."""
     require_valid(layer, f"{path}: not written")
-    write_text_atomic(path, fll_text(describe(layer, name=name, variant=variant)))
+    write_text_atomic(path, fll_text(system_of(layer, name=name, variant=variant, **names)))
+    return Path(path)
+
+
+def layer_fll_text(
+    layer: FuzzyLayer,
+    name: str = "neurofuzzy",
+    input_names: Sequence[str] | None = None,
+    output_names: Sequence[str] | None = None,
+    universes: Sequence[tuple[float, float]] | None = None,
+) -> str:
+    """The ``.fll`` text of any layer in the generic layout (:func:`~neurofuzzy.export.system.layer_system`)."""
+    return fll_text(layer_system(layer, name, input_names, output_names, universes))
+
+
+def write_layer_fll(layer: FuzzyLayer, path: str | os.PathLike, **names) -> Path:
+    """Write :func:`layer_fll_text` to ``path`` atomically (keyword arguments as for it); a degenerate layer is
+    refused and nothing is written."""
+    require_valid(layer, f"{path}: not written")
+    write_text_atomic(path, layer_fll_text(layer, **names))
     return Path(path)

@@ -23,15 +23,20 @@ class ControllerFileError(ValueError):
 
 @dataclass(frozen=True)
 class Term:
-    """A preset linguistic term: a Gaussian of the given centre and width (standard deviation)."""
+    """A linguistic term: a Gaussian of the given centre and width (standard deviation), or with ``slope`` a
+    generalised bell 1 / (1 + |(x - centre) / width|^(2 slope)). A rule base's preset terms are Gaussians."""
 
     name: str
     centre: float
     width: float
+    slope: float | None = None
 
 
 @dataclass(frozen=True)
 class InputVariable:
+    """An input variable: its name, unit, universe ``(lo, hi)`` (input units) and terms, in order. The one type
+    of "an input" for the rule base, the fuzzy-system description of the exports and the file readers."""
+
     name: str
     unit: str
     universe: tuple[float, float]
@@ -39,6 +44,11 @@ class InputVariable:
 
     def term(self, name: str) -> Term:
         return next(t for t in self.terms if t.name == name)
+
+    @property
+    def range(self) -> tuple[float, float]:
+        """The universe, as the .fis and .fll files call it."""
+        return self.universe
 
 
 @dataclass(frozen=True)
