@@ -25,7 +25,7 @@ import torch
 
 from neurofuzzy.atomic import atomic_path
 from neurofuzzy.world.laser_scan import LaserScan
-from neurofuzzy.world.table_files import not_a_regular_file
+from neurofuzzy.world.table_files import not_a_regular_file, plain
 
 SCAN_SUFFIX = ".scan.npz"
 GEOMETRY_KEYS = ("angle_min", "angle_increment", "range_min", "range_max")
@@ -64,7 +64,7 @@ def read_scan_file(path: str | os.PathLike, t: np.ndarray) -> tuple[LaserScan, t
     if (bad := np.flatnonzero(ranges < 0)).size:  # nan compares False: a missing measurement is allowed
         row, beam = divmod(int(bad[0]), ranges.shape[1])
         raise ValueError(f"{path}: key 'ranges': row {row + 1}, beam {beam}: a range >= 0 expected, got "
-                         f"{float(ranges[row, beam])}")  # fmt: skip
+                         f"{plain(ranges[row, beam])}")  # fmt: skip
     scalars = {k: _scalar(arrays, k, path) for k in (*GEOMETRY_KEYS, *MOUNT_KEYS) if k in arrays}
     if "t" in arrays:
         stamps = np.asarray(arrays["t"], dtype=np.float64).reshape(-1)
@@ -72,8 +72,8 @@ def read_scan_file(path: str | os.PathLike, t: np.ndarray) -> tuple[LaserScan, t
             raise ValueError(f"{path}: key 't': {stamps.size} times for the drive's {len(t)} rows")
         if (off := np.flatnonzero(~(np.abs(stamps - t) <= TIME_TOLERANCE))).size:
             row = int(off[0])
-            raise ValueError(f"{path}: key 't': row {row + 1}: scan time {stamps[row]!r} s, but the drive's t is "
-                             f"{t[row]!r} s (equal to {TIME_TOLERANCE:g} s expected)")  # fmt: skip
+            raise ValueError(f"{path}: key 't': row {row + 1}: scan time {plain(stamps[row])} s, but the drive's t is "
+                             f"{plain(t[row])} s (equal to {TIME_TOLERANCE:g} s expected)")  # fmt: skip
     try:
         scan = LaserScan(torch.from_numpy(ranges.astype(np.float64)), *(scalars[k] for k in GEOMETRY_KEYS))
     except ValueError as error:
@@ -87,7 +87,7 @@ def _scalar(arrays: dict[str, np.ndarray], key: str, path: Path) -> float:
         raise ValueError(f"{path}: key {key!r}: expected one number, got shape {a.shape}, dtype {a.dtype}")
     value = float(a.reshape(()))
     if not math.isfinite(value) and key != "range_max":
-        raise ValueError(f"{path}: key {key!r}: expected a finite number, got {value}")
+        raise ValueError(f"{path}: key {key!r}: expected a finite number, got {plain(value)}")
     return value
 
 
