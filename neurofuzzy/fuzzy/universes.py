@@ -1,0 +1,58 @@
+"""The untrained controller's universes follow the sensor: a sensor that reaches R units gives ``d_obs`` the
+universe ``[0, R]``, the paper's three distance terms S, M, L stretched with it (centres 0, R/2, R, widths
+6.37 R / 30), so "large" still means "at the edge of what the robot can see". The bearing ``theta_obs`` keeps the
+paper's ±90° universe (its terms name directions, LL = far left, whatever the field of view).
+
+At the paper's 30 units :func:`sensor_controller` is :func:`~neurofuzzy.fuzzy.controller_file.build_controller`
+itself, bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+
+from neurofuzzy.fuzzy.controller_file import RuleBase, build_controller, paper_controller, paper_like, shared_layer
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
+
+#: The input whose universe is the sensor's reach.
+RANGE_INPUT = "d_obs"
+
+
+def rescale_input(base: RuleBase, name: str, hi: float) -> RuleBase:
+    """``base`` with input ``name``'s universe ``[lo, hi0]`` mapped linearly onto ``[lo, hi]``: every term's
+    centre ``c -> lo + (c - lo) k`` and width ``w -> w k``, ``k = (hi - lo) / (hi0 - lo)``."""
+    inputs = []
+    for v in base.inputs:
+        if v.name == name:
+            lo, hi0 = v.universe
+            if not hi > lo:
+                raise ValueError(f"{name}: the universe's upper end must exceed {lo}, got {hi}")
+            k = (hi - lo) / (hi0 - lo)
+            terms = tuple(dataclasses.replace(t, centre=lo + (t.centre - lo) * k, width=t.width * k) for t in v.terms)
+            v = dataclasses.replace(v, universe=(lo, hi), terms=terms)
+        inputs.append(v)
+    if all(v.name != name for v in base.inputs):
+        raise ValueError(f"the rule base has no input {name!r}")
+    return dataclasses.replace(base, inputs=tuple(inputs))
+
+
+def sensor_controller(
+    terms: str = "shared",
+    constraints: bool = True,
+    sensor_range: float = 30.0,
+    dtype: torch.dtype | None = None,
+    device: torch.device | str | None = None,
+) -> FuzzyLayer:
+    """The untrained Table 1 controller (as :func:`~neurofuzzy.fuzzy.controller_file.build_controller`) with the
+    ``d_obs`` universe ``[0, sensor_range]`` (units)."""
+    base = paper_controller(dtype=torch.float64).rulebase
+    if next(v for v in base.inputs if v.name == RANGE_INPUT).universe[1] == sensor_range:
+        return build_controller(terms, constraints, dtype=dtype, device=device)
+    scaled = rescale_input(base, RANGE_INPUT, sensor_range)
+    if terms == "per-rule":
+        return paper_like(scaled).to(dtype=dtype, device=device)
+    if terms != "shared":
+        raise ValueError(f"terms must be 'shared' or 'per-rule', got {terms!r}")
+    return shared_layer(scaled, constrained=constraints, dtype=dtype, device=device)
