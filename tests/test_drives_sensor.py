@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import math
@@ -54,7 +55,7 @@ def worlds(tmp_path_factory):
 
 def test_columns_give_the_samples_geometry_gives(worlds):
     geo, sen = load_demonstrations(worlds / "geometry"), load_demonstrations(worlds / "sensor")
-    assert sen.summary == geo.summary
+    assert sen.summary == dataclasses.replace(geo.summary, without_geometry=6)
     torch.testing.assert_close(sen.inputs, geo.inputs, rtol=0, atol=1e-12)
     torch.testing.assert_close(sen.targets, geo.targets, rtol=0, atol=1e-12)
     assert torch.equal(sen.row_index, geo.row_index) and torch.equal(sen.drive_index, geo.drive_index)
@@ -65,7 +66,10 @@ def test_columns_give_the_samples_geometry_gives(worlds):
 def test_the_run_settings_still_decide_what_is_in_view(worlds):
     near = RobotConfig(sensor_range=10.0, field_of_view_deg=45.0)
     geo, sen = load_demonstrations(worlds / "geometry", near), load_demonstrations(worlds / "sensor", near)
-    assert sen.summary == geo.summary and sen.summary.samples < load_demonstrations(worlds / "sensor").summary.samples
+    assert (
+        sen.summary == dataclasses.replace(geo.summary, without_geometry=6)
+        and sen.summary.samples < load_demonstrations(worlds / "sensor").summary.samples
+    )
     assert float(sen.inputs[:, 1].max()) <= 10.0 and float(sen.inputs[:, 0].abs().max()) <= 45.0
 
 
@@ -99,16 +103,16 @@ def test_a_sensor_drive_trains_to_the_same_controller(worlds, tmp_path, caplog):
     np.testing.assert_allclose(s, g, rtol=0, atol=1e-6)
 
 
-def test_a_drive_with_both_keeps_geometry_as_its_scenario(worlds, tmp_path, caplog):
+def test_a_drive_with_both_keeps_geometry_as_its_scenario(worlds, tmp_path):
     path = sorted((worlds / "geometry").glob("*.csv"))[0]
     as_sensor_drive(read_drive(path), tmp_path / "both.csv", keep_geometry=True)
     as_sensor_drive(read_drive(path), tmp_path / "only.csv")
     data = load_demonstrations(tmp_path)
     assert read_drive(tmp_path / "both.csv").view == "columns" and data.n_drives == 2
-    with caplog.at_level(logging.INFO, logger="neurofuzzy"):
-        suite = data.scenarios()
+    suite = data.scenarios()
     assert suite.ids == ["both"] and float(suite.obstacle_r[0]) == read_drive(path).obstacle_r
-    assert "1 of the 2 drives hold no obstacle geometry" in caplog.text
+    ((level, line),) = data.summary.notes()
+    assert level == logging.INFO and line.startswith("1 of the 2 drives hold no obstacle geometry")
     assert len(data.subset([1]).scenarios()) == 0
 
 
@@ -235,18 +239,11 @@ def test_the_recorded_steering_limit_judges_saturation(tmp_path):
     assert labelled.summary.samples == 10 and labelled.summary.saturated == 0
     # the label is the law's inverse: heading error phi / k_phi off the attraction (goal straight ahead)
     torch.testing.assert_close(labelled.targets[0, 0], torch.tensor(-35.0 / CFG.k_phi, dtype=torch.float64))
-    logger = logging.getLogger("neurofuzzy.drives")
-    records = []
-    handler = logging.Handler()
-    handler.emit = records.append
-    logger.addHandler(handler)
-    try:
-        unlabelled = load_demonstrations(tmp_path / "without")
-    finally:
-        logger.removeHandler(handler)
+    unlabelled = load_demonstrations(tmp_path / "without")
     assert unlabelled.summary.samples == 5 and unlabelled.summary.beyond_limit == 5
-    (warning,) = [r.getMessage() for r in records if r.levelno == logging.WARNING]
-    assert "a.csv (5 of 10 rows beyond 30 deg, --robot-phi-max-deg)" in warning
+    assert [level for level, _ in labelled.summary.notes()] == [logging.INFO]  # only: no geometry
+    ((level, warning), _) = unlabelled.summary.notes()
+    assert level == logging.WARNING and "a.csv (5 of 10 rows beyond 30 deg, --robot-phi-max-deg)" in warning
     assert "5 rows beyond the steering limit" in str(unlabelled.summary)
 
 

@@ -543,6 +543,8 @@ class TrainingRun:
         st.before = {"imitation_rmse_deg": self.imitation_rmse(), "closed_loop": self.closed_loop()}
         self._write_config()
         log.info("data: %s", inputs.data_summary)
+        for level, line in inputs.data_summary.notes():  # drives beyond the steering limit, sensor drives
+            log.log(level, line)
         log.info(
             "split: %d training drives (%d samples), %d validation drives (%d samples)",
             inputs.split.train.n_drives, len(inputs.train_demos), inputs.split.validation.n_drives,

@@ -51,8 +51,6 @@ from neurofuzzy.world.navigation import (
     theta_rep_for_heading,
 )
 
-log = logging.getLogger("neurofuzzy.drives")
-
 SaturatedPolicy = Literal["intent", "drop"]
 #: A drive is named in the steering-limit warning when more than this share of its rows command beyond it.
 BEYOND_LIMIT_WARN_SHARE = 0.05
@@ -139,6 +137,33 @@ class LoadSummary:
     saturated_dropped: int  # ... of which left out (no intent column, or saturated="drop")
     samples: int  # rows in the data set = seen - saturated_dropped
     beyond_limit: int = 0  # rows commanding |phi| beyond the steering limit (counted as saturated)
+    without_geometry: int = 0  # drives with no obstacle geometry (sensor drives): no scenario of their own
+    beyond_limit_drives: tuple[str, ...] = ()  # "name (n of N rows beyond L deg, whose limit)" per drive named
+
+    def notes(self) -> list[tuple[int, str]]:
+        """``(logging level, line)`` of what a run should say beside the summary: drives that steer beyond the
+        limit in many rows (a warning), drives without geometry (the closed-loop phases drive the suites alone)."""
+        out = []
+        if self.beyond_limit_drives:
+            out.append(
+                (
+                    logging.WARNING,
+                    f"{len(self.beyond_limit_drives)} drive(s) command |phi| beyond the steering "
+                    f"limit in more than {100 * BEYOND_LIMIT_WARN_SHARE:g} % of their rows: "
+                    f"{'; '.join(self.beyond_limit_drives)}; those rows count as saturated (labelled by theta_des, "
+                    "else left out): give the robot's limit (--robot-phi-max-deg, or a phi_max column in rad)",
+                )
+            )
+        if self.without_geometry:
+            out.append(
+                (
+                    logging.INFO,
+                    f"{self.without_geometry} of the {self.drives} drives hold no obstacle geometry "
+                    "(sensor drives): they have no scenario of their own, so the closed-loop phases drive only "
+                    "the scenario suites",
+                )
+            )
+        return out  # fmt: skip
 
     def __str__(self) -> str:
         beyond = f"; {self.beyond_limit} rows beyond the steering limit" if self.beyond_limit else ""
@@ -169,6 +194,7 @@ class DemonstrationSet(Dataset):
             ``[x, y, r]`` (float64, CPU): the drives' scenarios (obstacles NaN for a drive without geometry).
         counts: per-drive ``(D,)`` int64 tensors of the :class:`LoadSummary` fields.
         has_geometry: ``(D,)`` bool, drives that hold obstacle geometry (None: all of them).
+        limits: ``(D,)`` each drive's steering limit as text, e.g. ``"30 deg, --robot-phi-max-deg"``.
     """
 
     inputs: torch.Tensor
@@ -183,6 +209,7 @@ class DemonstrationSet(Dataset):
     counts: dict[str, torch.Tensor] = field(repr=False)
     extra_obstacles: torch.Tensor | None = None  # (D, K-1, 3), NaN rows where a drive has fewer
     has_geometry: torch.Tensor | None = None
+    limits: tuple[str, ...] = ()
 
     def __len__(self) -> int:
         return self.inputs.shape[0]
@@ -197,7 +224,14 @@ class DemonstrationSet(Dataset):
     @property
     def summary(self) -> LoadSummary:
         totals = {name: int(self.counts[name].sum()) if name in self.counts else 0 for name in _COUNT_NAMES}
-        return LoadSummary(drives=self.n_drives, **totals)
+        named = ()
+        if "beyond_limit" in self.counts:
+            over = self.counts["beyond_limit"] > BEYOND_LIMIT_WARN_SHARE * self.counts["rows"]
+            beyond, rows = self.counts["beyond_limit"].tolist(), self.counts["rows"].tolist()
+            named = tuple(f"{Path(self.paths[d]).name} ({beyond[d]} of {rows[d]} rows beyond {self.limits[d]})"
+                          for d in over.nonzero().reshape(-1).tolist())  # fmt: skip
+        without = 0 if self.has_geometry is None else int((~self.has_geometry).sum())
+        return LoadSummary(drives=self.n_drives, **totals, without_geometry=without, beyond_limit_drives=named)
 
     def to(self, dtype: torch.dtype | None = None, device: torch.device | str | None = None) -> DemonstrationSet:
         """The same samples with ``inputs`` and ``targets`` in ``dtype`` on ``device`` (indices follow)."""
@@ -214,6 +248,7 @@ class DemonstrationSet(Dataset):
             counts=self.counts,
             extra_obstacles=self.extra_obstacles,
             has_geometry=self.has_geometry,
+            limits=self.limits,
         )
 
     def subset(self, drives: Sequence[int]) -> DemonstrationSet:
@@ -242,13 +277,14 @@ class DemonstrationSet(Dataset):
             counts={name: c[order] for name, c in self.counts.items()},
             extra_obstacles=None if self.extra_obstacles is None else self.extra_obstacles[order],
             has_geometry=None if self.has_geometry is None else self.has_geometry[order],
+            limits=tuple(self.limits[d] for d in drives) if self.limits else (),
         )
 
     def scenarios(self):  # -> neurofuzzy.world.scenarios.Scenarios
         """The drives' scenarios (first pose, goal, obstacle) as a :class:`neurofuzzy.world.scenarios.Scenarios`.
 
-        A drive without obstacle geometry (a sensor drive) has no scenario of its own: it is left out, and one log
-        line says so (the closed-loop phases then drive the suites alone)."""
+        A drive without obstacle geometry (a sensor drive) has no scenario of its own: it is left out (the
+        closed-loop phases then drive the suites alone; :meth:`LoadSummary.notes` says so)."""
         from neurofuzzy.world.scenarios import Scenarios, _trim
 
         everything = Scenarios(
@@ -265,9 +301,6 @@ class DemonstrationSet(Dataset):
         )
         if self.has_geometry is None or bool(self.has_geometry.all()):
             return everything
-        n = int((~self.has_geometry).sum())
-        log.info("%d of the %d drives hold no obstacle geometry (sensor drives): they have no scenario of their "
-                 "own, so the closed-loop phases drive only the scenario suites", n, self.n_drives)  # fmt: skip
         return everything.select(self.has_geometry.nonzero().reshape(-1))
 
 
@@ -284,15 +317,14 @@ def build_demonstrations(
         raise DriveFileError("no drives to build a data set from")
     inputs, targets, drive_index, row_index, sat = [], [], [], [], []
     counts: dict[str, list[int]] = {name: [] for name in _COUNT_NAMES}
-    beyond: list[str] = []
+    limits: list[str] = []
     for d, drive in enumerate(drives):
         lab = label_drive(drive, config, saturated)
         limit = drive_config(drive, config).phi_max
         over = int((drive.phi.abs() > limit + SATURATION_ATOL).sum())
-        if over > BEYOND_LIMIT_WARN_SHARE * len(drive):
-            whose = "its phi_max" if drive.phi_max is not None else "--robot-phi-max-deg"
-            beyond.append(f"{drive.path.name} ({over} of {len(drive)} rows beyond {math.degrees(limit):g} deg, "
-                          f"{whose})")  # fmt: skip
+        limits.append(
+            f"{math.degrees(limit):g} deg, {'its phi_max' if drive.phi_max is not None else '--robot-phi-max-deg'}"
+        )
         known = torch.isfinite(lab.theta_rep)
         keep = lab.seen & known
         rows = keep.nonzero().reshape(-1)
@@ -313,11 +345,6 @@ def build_demonstrations(
             ("beyond_limit", over),
         ):
             counts[name].append(value)
-    if beyond:
-        log.warning("%d drive(s) command |phi| beyond the steering limit in more than %g %% of their rows: %s; those "
-                    "rows count as saturated (labelled by theta_des, else left out): give the robot's limit "
-                    "(--robot-phi-max-deg, or a phi_max column in rad)", len(beyond), 100 * BEYOND_LIMIT_WARN_SHARE,
-                    "; ".join(beyond))  # fmt: skip
     first = [(dr.x[0], dr.y[0], dr.theta[0]) for dr in drives]
     nan = math.nan
     return DemonstrationSet(
@@ -335,6 +362,7 @@ def build_demonstrations(
         extra_obstacles=_extra_table(drives),
         has_geometry=None if all(dr.has_geometry for dr in drives) else
         torch.tensor([dr.has_geometry for dr in drives], dtype=torch.bool),
+        limits=tuple(limits),
     )  # fmt: skip
 
 

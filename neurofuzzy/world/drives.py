@@ -71,6 +71,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except DriveFileError as error:
         parser.exit(2, f"error: {error}\n")
     print(data.summary)
+    for _, line in data.summary.notes():
+        print(line)
     if args.samples:
         print(f"wrote {write_samples(data, args.samples)}")
     return 0
