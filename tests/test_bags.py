@@ -111,7 +111,7 @@ def test_a_bag_reads_back_as_the_drive_it_was_made_from(tmp_path):
                       "--scan-mount-x", "0.25"]) == 0  # fmt: skip
     assert (tmp_path / "run.scan.npz").is_file()
     assert bags.read_bag(bag).left_out == {"outside the odometry": 1, "before the first command": 2,
-                                           "standing (v <= min speed)": 0}  # fmt: skip
+                                           "standing or reversing (v <= min speed)": 0}  # fmt: skip
     drive = read_drive(tmp_path / "run.csv")
     assert not drive.has_geometry and drive.view == "scan" and len(drive) == len(d["t"])
     np.testing.assert_allclose(drive.t.numpy(), d["t"], atol=1e-9)

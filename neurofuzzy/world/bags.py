@@ -16,11 +16,11 @@ topic (option)       message                                      what the drive
 
 Times are the messages' ``header.stamp`` (the log time where a message has no header or a zero stamp); the
 drive's ``t`` starts at 0 at its first row. Rows before the first command or outside the odometry's time span,
-and rows where the robot stands (``v <= --min-speed``), are left out and counted. The goal is ``--goal X Y``, else
-the drive's last position; ``--phi-max-deg`` stores the robot's steering limit with the drive (column
-``phi_max``); ``--scan-mount-x/-y/-yaw-deg`` is the sensor's pose in the odometry's body frame (the reference
-point), stored in the side file. Odometry's pose is taken as the reference point's (``base_link`` at the rear
-axle of a car-like robot).
+and rows where the robot stands or reverses (``v <= --min-speed``), are left out and counted. The goal is
+``--goal X Y``, else the drive's last position; ``--phi-max-deg`` stores the robot's steering limit with the
+drive (column ``phi_max``); ``--scan-mount-x/-y/-yaw-deg`` is the sensor's pose in the odometry's body frame
+(the reference point), stored in the side file. Odometry's pose is taken as the reference point's
+(``base_link`` at the rear axle of a car-like robot).
 """
 
 from __future__ import annotations
@@ -176,7 +176,7 @@ def read_bag(
     if command is None:
         raise BagError(f"{path}: no steering command: none of {', '.join(candidates)} holds a message (topics: "
                        f"{', '.join(sorted(present)) or 'none'}); name it with --command-topic")  # fmt: skip
-    ns_scan, ranges, scan = _scans(path, scan_topic, series[scan_topic])
+    ns_scan, _, scan = _scans(path, scan_topic, series[scan_topic])
     t0 = int(ns_scan[0])
 
     def seconds(ns: Sequence[int]) -> np.ndarray:  # from the first scan; exact differences of integers
@@ -211,8 +211,11 @@ def read_bag(
     end = (float(x[rows[-1]]), float(y[rows[-1]]))
     kept = LaserScan(scan.ranges[torch.from_numpy(rows)], scan.angle_min, scan.angle_increment, scan.range_min,
                      scan.range_max)  # fmt: skip
-    left_out = {"outside the odometry": int((~inside).sum()), "before the first command": int((inside & ~commanded)
-                .sum()), "standing (v <= min speed)": int((inside & commanded & ~moving).sum())}  # fmt: skip
+    left_out = {
+        "outside the odometry": int((~inside).sum()),
+        "before the first command": int((inside & ~commanded).sum()),
+        "standing or reversing (v <= min speed)": int((inside & commanded & ~moving).sum()),
+    }
     return BagDrive(t, x[rows], y[rows], theta[rows], phi, v[rows], goal if goal is not None else end, kept, command,
                     left_out)  # fmt: skip
 
