@@ -3,8 +3,8 @@ definitions as text, becomes the drive it was made from."""
 
 from __future__ import annotations
 
-import builtins
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -162,17 +162,15 @@ def test_a_broken_bag_is_one_line(tmp_path, capsys):
     assert not (tmp_path / "x.csv").exists()
 
 
-def test_without_the_extra_one_line_names_it(tmp_path, monkeypatch):
-    real = builtins.__import__
+def test_without_the_extra_one_line_names_it(tmp_path, monkeypatch, capsys):
+    from neurofuzzy.extras import MissingExtraError
 
-    def no_mcap(name, *args, **kwargs):
-        if name.startswith("mcap"):
-            raise ImportError(name)
-        return real(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", no_mcap)
-    with pytest.raises(bags.BagError, match=r"optional extra 'ros': pip install 'neurofuzzy\[ros\]'"):
+    for name in ("mcap", "mcap.reader"):  # None in sys.modules: the import fails as if not installed
+        monkeypatch.setitem(sys.modules, name, None)
+    with pytest.raises(MissingExtraError, match=r"optional extra 'ros' .*pip install 'neurofuzzy\[ros\]'"):
         bags.read_bag(tmp_path / "any.mcap")
+    assert pytest.raises(SystemExit, bags.main, [str(tmp_path / "any.mcap"), "--out", "x.csv"]).value.code == 2
+    assert "pip install 'neurofuzzy[ros]'" in capsys.readouterr().err
 
 
 def test_clockwise_scans_are_listed_counter_clockwise(tmp_path):

@@ -35,14 +35,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from neurofuzzy.extras import MissingExtraError, require
 from neurofuzzy.world.drive_files import DriveFileError, write_drive
 from neurofuzzy.world.laser_scan import LaserScan
 
 #: Command topics tried, in order, when none is given.
 COMMAND_TOPICS = ("/drive", "/cmd", "/ackermann_cmd", "/cmd_vel")
-EXTRA_MISSING = (
-    "reading ROS 2 bags needs the optional extra 'ros': pip install 'neurofuzzy[ros]' (mcap, mcap-ros2-support)"
-)
 
 
 class BagError(ValueError):
@@ -87,11 +85,8 @@ def _yaw(q: Any) -> float:
 
 def _messages(path: Path, topics: Sequence[str]) -> tuple[dict[str, list[tuple[int, Any]]], set[str]]:
     """``{topic: [(time ns, message), ...]}`` for ``topics``, in time order, and every topic of the bag."""
-    try:
-        from mcap.reader import make_reader
-        from mcap_ros2.decoder import DecoderFactory
-    except ImportError:
-        raise BagError(EXTRA_MISSING) from None
+    make_reader = require("mcap.reader", "ros", "reading ROS 2 bags").make_reader
+    DecoderFactory = require("mcap_ros2.decoder", "ros", "reading ROS 2 bags").DecoderFactory  # noqa: N806
     out: dict[str, list[tuple[int, Any]]] = {t: [] for t in topics}
     try:
         with open(path, "rb") as f:
@@ -162,8 +157,8 @@ def read_bag(
     """The drive recorded in an MCAP bag: one row per scan, time-aligned (see the module docstring).
 
     Raises:
-        BagError: the extra ``ros`` is missing, the bag cannot be read, a topic is missing or empty, or no row
-            is left.
+        BagError: the bag cannot be read, a topic is missing or empty, or no row is left.
+        MissingExtraError: the extra ``ros`` (mcap, mcap-ros2-support) is not installed.
     """
     path = Path(path)
     candidates = [command_topic] if command_topic else list(COMMAND_TOPICS)
@@ -269,7 +264,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         mount = (a.scan_mount_x, a.scan_mount_y, math.radians(a.scan_mount_yaw_deg))
         limit = math.radians(a.phi_max_deg) if a.phi_max_deg is not None else None
         out = write_bag_drive(drive, a.out, phi_max=limit, scan_mount=mount)
-    except (BagError, DriveFileError) as error:
+    except (BagError, DriveFileError, MissingExtraError) as error:
         p.exit(2, f"error: {error}\n")  # fmt: skip
     skipped = ", ".join(f"{n} {why}" for why, n in drive.left_out.items() if n) or "none"
     print(f"wrote {out} ({len(drive)} rows, {drive.scan.n_beams} beams, steering from {drive.command_topic}; scans "
