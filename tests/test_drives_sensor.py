@@ -267,3 +267,17 @@ def test_todays_drives_load_unchanged():
     got = data.inputs[data.drive_index == 7].numpy()
     np.testing.assert_allclose(got[:, 0], theta_obs.to_numpy()[rows], atol=1e-9)
     np.testing.assert_allclose(got[:, 1], d_obs.to_numpy()[rows], atol=1e-9)
+
+
+def test_a_stale_side_file_is_not_taken_for_a_new_drives_scan(tmp_path):
+    path = bad_npz(tmp_path)  # d.csv with d.scan.npz beside it
+    with pytest.raises(DriveFileError, match=r"d.scan.npz lies beside it and would be read as this drive's scan"):
+        write_drive(path, **small_drive(), theta_obs=1.0, d_obs=2.0)
+
+
+def test_the_check_command_prints_the_notes(worlds, capsys):
+    from neurofuzzy.world.drives import main
+
+    assert main([str(worlds / "sensor")]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("6 drives, ") and out[1].startswith("6 of the 6 drives hold no obstacle geometry")
