@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import math
 from pathlib import Path
@@ -75,13 +74,14 @@ def test_the_run_settings_still_decide_what_is_in_view(worlds):
 
 def test_a_sensor_drive_trains_to_the_same_controller(worlds, tmp_path, caplog):
     """--aggregate 0: the sensor drives and the geometry drives they came from give the same controller."""
+    from neurofuzzy.fuzzy.controller_file import build_controller, load_controller
     from neurofuzzy.learn.config import AggregationConfig, DataConfig, RunConfig, ValidationConfig
     from neurofuzzy.learn.pipeline import TrainingRun
     from neurofuzzy.learn.training import TrainConfig
     from neurofuzzy.world.scenarios import VALIDATION_PATH, load_scenarios, save_scenarios
 
     save_scenarios(load_scenarios(VALIDATION_PATH).select(range(6)), tmp_path / "val.csv")
-    docs = {}
+    layers = {}
     for kind in ("geometry", "sensor"):
         cfg = RunConfig(out=str(tmp_path / kind), tensorboard=False, threads=1,
                         data=DataConfig(demos=str(worlds / kind)), train=TrainConfig(epochs=4),
@@ -89,18 +89,12 @@ def test_a_sensor_drive_trains_to_the_same_controller(worlds, tmp_path, caplog):
                         validation=ValidationConfig(scenarios=str(tmp_path / "val.csv")))  # fmt: skip
         with caplog.at_level(logging.INFO, logger="neurofuzzy"):
             TrainingRun.from_config(cfg).run()
-        docs[kind] = json.loads((tmp_path / kind / "controller.json").read_text())
+        layers[kind] = load_controller(tmp_path / kind / "controller.json", dtype=torch.float64)
     assert "hold no obstacle geometry (sensor drives)" in caplog.text
-
-    def numbers(doc):
-        out = []
-        for v in doc["inputs"]:
-            out += [x for t in v["terms"] for x in (t["centre"], t["width"])]
-        return out + [x for row in doc["table"]["singletons"].values() for x in row]
-
-    g, s = np.array(numbers(docs["geometry"])), np.array(numbers(docs["sensor"]))
-    assert g.shape == (41,)
-    np.testing.assert_allclose(s, g, rtol=0, atol=1e-6)
+    g, s = (torch.cat([p.detach().reshape(-1) for p in layers[k].parameters()]) for k in ("geometry", "sensor"))
+    untrained = torch.cat([p.detach().reshape(-1) for p in build_controller(dtype=torch.float64).parameters()])
+    assert g.shape == untrained.shape == (41,) and float((g - untrained).abs().max()) > 0.1  # it trained
+    torch.testing.assert_close(s, g, rtol=0, atol=1e-6)
 
 
 def test_a_drive_with_both_keeps_geometry_as_its_scenario(worlds, tmp_path):
