@@ -121,7 +121,7 @@ def small_drive(n: int = 3) -> dict:
 def test_a_scan_is_perceived_with_the_mount_and_the_run_settings(tmp_path):
     """Hand example: beams every 45 deg from -90; row 0 sees a return 5 units dead ahead of the sensor, row 1 a
     return 4 units on its left (bearing +90, theta_obs -90) and one at 20 units ahead, row 2 nothing valid."""
-    ranges = torch.full((3, 5), math.inf)
+    ranges = torch.full((3, 5), math.inf, dtype=torch.float64)
     ranges[0, 2] = 5.0
     ranges[1, 4], ranges[1, 2] = 4.0, 20.0
     ranges[2, 1] = 0.01  # below range_min: discarded
@@ -275,3 +275,20 @@ def test_the_check_command_prints_the_notes(worlds, capsys):
     assert main([str(worlds / "sensor")]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("6 drives, ") and out[1].startswith("6 of the 6 drives hold no obstacle geometry")
+
+
+def test_long_scans_are_perceived_in_chunks(tmp_path, monkeypatch):
+    from neurofuzzy.world import demonstrations
+    from neurofuzzy.world.laser_scan import perceive_scan
+
+    ranges = (torch.rand(7, 19, generator=torch.Generator().manual_seed(1)) * 40).to(torch.float32)  # some beyond 30
+    scan = LaserScan(ranges, -math.pi / 2, math.pi / 18, 0.0, 50.0)
+    drive = read_drive(write_drive(tmp_path / "c.csv", **small_drive(7), scan=scan, scan_mount=(0.3, 0.1, 0.05)))
+    assert drive.scan.ranges.dtype == torch.float32  # kept as stored
+    monkeypatch.setattr(demonstrations, "SCAN_CHUNK", 3)
+    chunked = demonstrations.perceive_drive(drive)
+    whole = perceive_scan(scan, 90.0, 30.0, 0.3, 0.1, 0.05)
+    assert chunked.theta_obs.dtype == torch.float64 and chunked.seen.dtype == torch.bool
+    assert torch.equal(chunked.seen, whole.seen) and bool(whole.seen.any())
+    torch.testing.assert_close(chunked.d_obs, whole.d_obs.double(), rtol=0, atol=1e-5)
+    torch.testing.assert_close(chunked.theta_obs, whole.theta_obs.double(), rtol=0, atol=1e-4)

@@ -54,6 +54,8 @@ from neurofuzzy.world.navigation import (
 SaturatedPolicy = Literal["intent", "drop"]
 #: A drive is named in the steering-limit warning when more than this share of its rows command beyond it.
 BEYOND_LIMIT_WARN_SHARE = 0.05
+#: Scans are perceived this many rows at a time (a long bag holds 10^5 scans of 10^3 beams).
+SCAN_CHUNK = 4096
 
 
 # --- labels ----------------------------------------------------------------------------------------------
@@ -81,7 +83,12 @@ def perceive_drive(drive: Drive, config: RobotConfig = DEFAULT_CONFIG) -> Percep
     obstacle geometry (:attr:`Drive.view`), with ``config``'s field of view and sensor range."""
     fov, reach = config.field_of_view_deg, config.sensor_range
     if drive.view == "scan":
-        return perceive_scan(drive.scan, fov, reach, *drive.scan_mount)
+        scan, parts = drive.scan, []
+        for rows in torch.arange(len(drive)).split(SCAN_CHUNK):  # (chunk, B) temporaries, not (T, B)
+            chunk = dataclasses.replace(scan, ranges=scan.ranges[rows])
+            parts.append(perceive_scan(chunk, fov, reach, *drive.scan_mount))
+        theta_obs, d_obs, seen = (torch.cat(p) for p in zip(*parts, strict=True))
+        return Perception(theta_obs.to(drive.t.dtype), d_obs.to(drive.t.dtype), seen)
     if drive.view == "columns":
         theta_obs, d_obs = drive.theta_obs, drive.d_obs
         logged = ~torch.isnan(d_obs)  # the file checks that both cells are empty or both numbers

@@ -41,8 +41,8 @@ def scan_path(drive: str | os.PathLike) -> Path:
 
 
 def read_scan_file(path: str | os.PathLike, t: np.ndarray) -> tuple[LaserScan, tuple[float, float, float]]:
-    """The scan ``(T, B)`` float64 and the mount ``(x, y, yaw)`` of a side file, checked against the drive's
-    ``t`` ``(T,)``. Raises ValueError naming the file and the key."""
+    """The scan ``(T, B)`` (float32 or float64, as stored) and the mount ``(x, y, yaw)`` of a side file, checked
+    against the drive's ``t`` ``(T,)``. Raises ValueError naming the file and the key."""
     path = Path(path)
     if (why := not_a_regular_file(path)) is not None:
         raise ValueError(f"{path}: {why}")
@@ -75,7 +75,9 @@ def read_scan_file(path: str | os.PathLike, t: np.ndarray) -> tuple[LaserScan, t
             raise ValueError(f"{path}: key 't': row {row + 1}: scan time {plain(stamps[row])} s, but the drive's t is "
                              f"{plain(t[row])} s (equal to {TIME_TOLERANCE:g} s expected)")  # fmt: skip
     try:
-        scan = LaserScan(torch.from_numpy(ranges.astype(np.float64)), *(scalars[k] for k in GEOMETRY_KEYS))
+        # float32 stays float32 (a long bag's scans are large); the perception's outputs become float64
+        ranges = ranges if ranges.dtype in (np.float32, np.float64) else ranges.astype(np.float64)
+        scan = LaserScan(torch.from_numpy(ranges), *(scalars[k] for k in GEOMETRY_KEYS))
     except ValueError as error:
         raise ValueError(f"{path}: {error}") from None
     return scan, tuple(scalars.get(k, 0.0) for k in MOUNT_KEYS)  # type: ignore[return-value]
