@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from neurofuzzy.fuzzy.controller_file import build_controller, controller_document
-from neurofuzzy.fuzzy.universes import sensor_controller
+from neurofuzzy.fuzzy.universes import sensor_controller, sensor_reach
 
 F64 = torch.float64
 
@@ -45,3 +45,12 @@ def test_a_run_starts_from_the_sensors_universe(six_drives_root):
     start = load_inputs(cfg).start
     assert start.rulebase.inputs[1].name == "d_obs" and start.rulebase.inputs[1].universe == (0.0, 20.0)
     assert [t.centre for t in start.rulebase.inputs[1].terms] == pytest.approx([0.0, 10.0, 20.0])
+
+
+def test_the_reach_is_the_nearer_of_sensor_range_and_scan_range():
+    from types import SimpleNamespace
+
+    assert sensor_reach(SimpleNamespace(sensor_range=30.0)) == 30.0  # no scan settings
+    assert sensor_reach(SimpleNamespace(sensor_range=30.0, perception="geometry", scan_range=12.0)) == 30.0
+    assert sensor_reach(SimpleNamespace(sensor_range=30.0, perception="scan", scan_range=12.0)) == 12.0
+    assert sensor_reach(SimpleNamespace(sensor_range=8.0, perception="scan", scan_range=12.0)) == 8.0

@@ -1,7 +1,8 @@
-"""The untrained controller's universes follow the sensor: a sensor that reaches R units gives ``d_obs`` the
-universe ``[0, R]``, the paper's three distance terms S, M, L stretched with it (centres 0, R/2, R, widths
-6.37 R / 30), so "large" still means "at the edge of what the robot can see". The bearing ``theta_obs`` keeps the
-paper's ±90° universe (its terms name directions, LL = far left, whatever the field of view).
+"""The untrained controller's universes follow the sensor: a sensor that reaches R units (:func:`sensor_reach`:
+``--robot-sensor-range``, and ``--scan-range`` with ``--perception scan``) gives ``d_obs`` the universe ``[0, R]``,
+the paper's three distance terms S, M, L stretched with it (centres 0, R/2, R, widths 6.37 R / 30), so "large"
+still means "at the edge of what the robot can see". The bearing ``theta_obs`` keeps the paper's ±90° universe
+(its terms name directions, LL = far left, whatever the field of view).
 
 At the paper's 30 units :func:`sensor_controller` is :func:`~neurofuzzy.fuzzy.controller_file.build_controller`
 itself, bit for bit.
@@ -18,6 +19,16 @@ from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 
 #: The input whose universe is the sensor's reach.
 RANGE_INPUT = "d_obs"
+
+
+def sensor_reach(robot: object) -> float:
+    """How far the robot perceives, units: ``sensor_range``, and with a simulated scan (``perception == "scan"``)
+    no farther than the scan's ``scan_range``. ``robot`` is a :class:`~neurofuzzy.world.navigation.RobotConfig`
+    (read by attribute, so the fuzzy core imports nothing of the world; a config without scan settings has none)."""
+    reach = float(robot.sensor_range)  # type: ignore[attr-defined]
+    if getattr(robot, "perception", "geometry") == "scan":
+        reach = min(reach, float(robot.scan_range))  # type: ignore[attr-defined]
+    return reach
 
 
 def rescale_input(base: RuleBase, name: str, hi: float) -> RuleBase:

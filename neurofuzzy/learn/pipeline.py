@@ -53,7 +53,7 @@ from neurofuzzy.atomic import atomic_path, write_text_atomic
 from neurofuzzy.fuzzy.controller_file import save_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
-from neurofuzzy.fuzzy.universes import sensor_controller
+from neurofuzzy.fuzzy.universes import sensor_controller, sensor_reach
 from neurofuzzy.learn.aggregation import aggregate, near_obstacle_weights
 from neurofuzzy.learn.config import RunConfig
 from neurofuzzy.learn.run_folder import (
@@ -199,7 +199,7 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
         val_demos=_training_data(split.validation, cfg),
         aggregation_scenarios=aggregation.to(device=device, dtype=dtype),
         validation_scenarios=load_suites(_paths(cfg.validation.scenarios)).to(device=device, dtype=dtype),
-        start=sensor_controller(cfg.controller.terms, cfg.controller.constraints, cfg.robot.sensor_range,
+        start=sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot),
                                 dtype=dtype, device=device),
         tuning_scenarios=load_suites(_paths(cfg.tune.scenarios)).to(device=device)
         if cfg.tune.method != "none" else None,
