@@ -50,9 +50,10 @@ from typing import Any
 import torch
 
 from neurofuzzy.atomic import atomic_path, write_text_atomic
-from neurofuzzy.fuzzy.controller_file import build_controller, save_controller
+from neurofuzzy.fuzzy.controller_file import save_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
+from neurofuzzy.fuzzy.universes import sensor_controller, sensor_reach
 from neurofuzzy.learn.aggregation import aggregate, near_obstacle_weights
 from neurofuzzy.learn.config import RunConfig
 from neurofuzzy.learn.run_folder import (
@@ -198,7 +199,8 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
         val_demos=_training_data(split.validation, cfg),
         aggregation_scenarios=aggregation.to(device=device, dtype=dtype),
         validation_scenarios=load_suites(_paths(cfg.validation.scenarios)).to(device=device, dtype=dtype),
-        start=build_controller(cfg.controller.terms, cfg.controller.constraints, dtype=dtype, device=device),
+        start=sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot),
+                                dtype=dtype, device=device),
         tuning_scenarios=load_suites(_paths(cfg.tune.scenarios)).to(device=device)
         if cfg.tune.method != "none" else None,
     )  # fmt: skip
@@ -541,6 +543,8 @@ class TrainingRun:
         st.before = {"imitation_rmse_deg": self.imitation_rmse(), "closed_loop": self.closed_loop()}
         self._write_config()
         log.info("data: %s", inputs.data_summary)
+        for level, line in inputs.data_summary.notes():  # drives beyond the steering limit, sensor drives
+            log.log(level, line)
         log.info(
             "split: %d training drives (%d samples), %d validation drives (%d samples)",
             inputs.split.train.n_drives, len(inputs.train_demos), inputs.split.validation.n_drives,
