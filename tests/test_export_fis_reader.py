@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from neurofuzzy.export.fis import FisFormatError, read_fis
-from neurofuzzy.export.fis import write_layer_fis
+from neurofuzzy.export.fis import FisFormatError, read_fis, write_layer_fis
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
 from neurofuzzy.fuzzy.variables import attach_variables

@@ -50,7 +50,8 @@ def _requirements(wheel: Path, extra: str | None) -> list[Requirement]:
     """The wheel's own Requires-Dist that apply to the core (``extra`` None) or to the core and ``extra``."""
     with zipfile.ZipFile(wheel) as z:
         text = z.read(next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))).decode()
-    reqs = [Requirement(line.split(":", 1)[1].strip()) for line in text.splitlines() if line.startswith("Requires-Dist:")]
+    lines = [line for line in text.splitlines() if line.startswith("Requires-Dist:")]
+    reqs = [Requirement(line.split(":", 1)[1].strip()) for line in lines]
     return [r for r in reqs if r.marker is None or r.marker.evaluate({"extra": extra or ""})]
 
 
@@ -194,10 +195,10 @@ def test_installed_train_help_export_and_a_tuned_run_with_the_core_alone(core, t
 
 
 EXTRA_SMOKE = {
-    "envs": "import gymnasium as gym, neurofuzzy.envs as e; env = gym.make(e.ENV_ID); print(env.reset(seed=0)[0].shape)",
+    "envs": "import gymnasium as gym, neurofuzzy.envs as e; print(gym.make(e.ENV_ID).reset(seed=0)[0].shape)",
     "onnx": "import onnxruntime as ort, neurofuzzy.export as x; from neurofuzzy import paper_controller; "
     "p = x.to_onnx(paper_controller(), 'c.onnx'); print(ort.InferenceSession(str(p)).get_outputs()[0].name)",
-    "sklearn": "from sklearn.base import is_regressor; import neurofuzzy; print(is_regressor(neurofuzzy.ANFISRegressor()))",
+    "sklearn": "from sklearn.base import is_regressor as r; import neurofuzzy as nf; print(r(nf.ANFISRegressor()))",
     "irsim": "import irsim; print(irsim.__name__)",
     "ros": "import mcap_ros2.writer, mcap.reader; print('mcap')",
 }

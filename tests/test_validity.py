@@ -13,10 +13,8 @@ import torch
 
 from neurofuzzy.export import export_all
 from neurofuzzy.export.__main__ import main as export_main
-from neurofuzzy.export.fis import write_fis
-from neurofuzzy.export.fll import write_fll
-from neurofuzzy.export.fis import write_layer_fis
-from neurofuzzy.export.fll import write_layer_fll
+from neurofuzzy.export.fis import write_fis, write_layer_fis
+from neurofuzzy.export.fll import write_fll, write_layer_fll
 from neurofuzzy.export.onnx import to_onnx
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, build_controller, load_controller, save_controller
 from neurofuzzy.fuzzy.validity import InvalidLayerError, check_layer
