@@ -41,7 +41,6 @@ is exact. (Octave's fuzzy-logic-toolkit 0.4.6 reads only integer gbell slopes b;
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from pathlib import Path
 
 from neurofuzzy.atomic import write_text_atomic
@@ -107,20 +106,14 @@ def write_fis(
     return Path(path)
 
 
-def layer_fis_text(
-    layer: FuzzyLayer,
-    name: str = "neurofuzzy",
-    input_names: Sequence[str] | None = None,
-    output_names: Sequence[str] | None = None,
-    universes: Sequence[tuple[float, float]] | None = None,
-) -> str:
-    """The ``.fis`` text of any layer in the generic layout (:func:`~neurofuzzy.export.system.layer_system`)."""
-    return fis_text(layer_system(layer, name, input_names, output_names, universes))
+def layer_fis_text(layer: FuzzyLayer, name: str = "neurofuzzy", **names) -> str:
+    """The ``.fis`` text of any layer in the generic layout (:func:`~neurofuzzy.export.system.layer_system`,
+    whose keyword arguments ``names`` takes: ``input_names``, ``output_names``, ``universes``)."""
+    return fis_text(layer_system(layer, name, **names))
 
 
 def write_layer_fis(layer: FuzzyLayer, path: str | os.PathLike, **names) -> Path:
-    """Write :func:`layer_fis_text` to ``path`` atomically (keyword arguments as for it); a degenerate layer is
-    refused and nothing is written."""
+    """Write :func:`layer_fis_text` to ``path`` atomically; a degenerate layer is refused, nothing written."""
     require_valid(layer, f"{path}: not written")
     write_text_atomic(path, layer_fis_text(layer, **names))
     return Path(path)

@@ -35,7 +35,6 @@ each). Numbers are written with ``repr`` (shortest exact float64 text).
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
 from pathlib import Path
 
 from neurofuzzy.atomic import write_text_atomic
@@ -106,20 +105,14 @@ def write_fll(
     return Path(path)
 
 
-def layer_fll_text(
-    layer: FuzzyLayer,
-    name: str = "neurofuzzy",
-    input_names: Sequence[str] | None = None,
-    output_names: Sequence[str] | None = None,
-    universes: Sequence[tuple[float, float]] | None = None,
-) -> str:
-    """The ``.fll`` text of any layer in the generic layout (:func:`~neurofuzzy.export.system.layer_system`)."""
-    return fll_text(layer_system(layer, name, input_names, output_names, universes))
+def layer_fll_text(layer: FuzzyLayer, name: str = "neurofuzzy", **names) -> str:
+    """The ``.fll`` text of any layer in the generic layout (:func:`~neurofuzzy.export.system.layer_system`,
+    whose keyword arguments ``names`` takes: ``input_names``, ``output_names``, ``universes``)."""
+    return fll_text(layer_system(layer, name, **names))
 
 
 def write_layer_fll(layer: FuzzyLayer, path: str | os.PathLike, **names) -> Path:
-    """Write :func:`layer_fll_text` to ``path`` atomically (keyword arguments as for it); a degenerate layer is
-    refused and nothing is written."""
+    """Write :func:`layer_fll_text` to ``path`` atomically; a degenerate layer is refused, nothing written."""
     require_valid(layer, f"{path}: not written")
     write_text_atomic(path, layer_fll_text(layer, **names))
     return Path(path)
