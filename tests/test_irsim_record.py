@@ -18,6 +18,7 @@ from neurofuzzy.irsim.record import lag_share, write_run_drive  # noqa: E402
 from neurofuzzy.irsim.worlds import circle, world_dict, write_worlds  # noqa: E402
 from neurofuzzy.train import main as train_main  # noqa: E402
 from neurofuzzy.world.drives import label_drive, read_drive  # noqa: E402
+from neurofuzzy.world.navigation import DEFAULT_CONFIG, perceive_scene  # noqa: E402
 from neurofuzzy.world.scenarios import VALIDATION_PATH, load_scenarios, save_scenarios  # noqa: E402
 
 #: Three short disc worlds (about 300 steps each), the obstacle a little off the line on alternate sides.
@@ -51,23 +52,30 @@ def test_a_recorded_drive_loads_with_the_applied_steering_and_the_scan_view(reco
     # the scan's view against the loader's exact geometry of the same discs, from the same poses. IR-SIM's
     # circles are 64-gons: the nearest point of a flat side lies up to half a side off the line to the centre,
     # an angle atan(R sin(pi/64) / d) seen from the robot; the nearest beam adds half a beam spacing (0.5 deg)
-    lab = label_drive(drive)
-    both = lab.seen.numpy() & frame["theta_obs"].notna().to_numpy()
+    assert drive.view == "columns" and drive.phi_max == pytest.approx(DEFAULT_CONFIG.phi_max)
+    geometry = perceive_scene(drive.scene_at(), DEFAULT_CONFIG)  # the loader's exact view of the same discs
+    both = geometry.seen.numpy() & frame["theta_obs"].notna().to_numpy()
     assert both.mean() > 0.5
-    d = lab.d_obs.numpy()[both]
+    d = geometry.d_obs.numpy()[both]
     tol = 0.5 + np.degrees(np.arctan(5.0 * np.sin(np.pi / 64) / d)) + 1e-6  # R <= 5 in these worlds
-    assert (np.abs(frame["theta_obs"][both] - lab.theta_obs.numpy()[both]) <= tol).all()
+    assert (np.abs(frame["theta_obs"][both] - geometry.theta_obs.numpy()[both]) <= tol).all()
     # the distance: the 64-gon's shortfall (R (1 - cos(pi/64)) < 0.006) plus the beam's miss
     np.testing.assert_allclose(frame["d_obs"][both], d, atol=0.02)
+    # and the loader's inputs are the logged view itself
+    lab = label_drive(drive)
+    logged = frame["theta_obs"].notna().to_numpy()
+    np.testing.assert_array_equal(lab.theta_obs.numpy()[logged], frame["theta_obs"][logged])
 
 
-def test_a_world_with_a_polygon_is_written_with_sensor_columns_only(tmp_path):
+def test_a_world_with_a_polygon_gives_a_sensor_drive_that_loads(tmp_path):
     world = world_dict((0.0, 0.0, 0.0), (15.0, 0.0), [polygon([(7, 3), (9, 3), (9, 6)])], Car(), name="poly")
     path = write_worlds([world], tmp_path)[0]
     run = drive_many([path], load_policy("paper"), record=True)[0]
     frame = pd.read_csv(write_run_drive(run, tmp_path / "poly.csv"))
     assert "obstacle_x" not in frame and {"theta_obs", "d_obs", "phi_command"} <= set(frame)
     assert frame["theta_obs"].notna().any() and (frame["theta_obs"].dropna() < 0).all()  # the box is on the left
+    lab = label_drive(read_drive(tmp_path / "poly.csv"))
+    assert int(lab.seen.sum()) == int(frame["theta_obs"].notna().sum())
 
 
 @pytest.mark.slow

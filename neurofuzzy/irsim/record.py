@@ -2,13 +2,11 @@
 
 Row t is the state before step t (docs/formats.md): the pose of the law's point ``x, y, theta``, and as ``phi``
 the steering angle that **actually moved the car** in that step — with IR-SIM's native lag the previous step's
-command, not this one's (the command is kept as ``phi_command``). The perception the controller had is written
-as ``theta_obs`` (deg, the paper's sign) and ``d_obs`` (units), both empty where nothing was in view: the
-sensor's view instead of obstacle geometry (issue "the robot's own senses"). A world of static circles also
-gets the obstacle columns, so that today's loader, which derives the inputs from them, reads the file as it is.
-
-A world with other obstacles is written without obstacle columns; reading such a file needs the loader of drives
-that carry ``theta_obs, d_obs`` (the drives work of issue 20), not yet on this branch.
+command, not this one's (the command is kept as ``phi_command``, an extra column the loader ignores). The
+perception the controller had is written as the sensor's view, ``theta_obs`` (deg, the paper's sign) and
+``d_obs`` (units), both empty where nothing was in view, so the loader's inputs are what the car saw (the LiDAR's
+nearest return, or exact geometry with ``--sensing exact``); ``phi_max`` records the steering limit. A world of
+static circles also gets the obstacle columns (they then only name the drive's scenario).
 """
 
 from __future__ import annotations
@@ -18,15 +16,10 @@ import os
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 
-from neurofuzzy.atomic import atomic_path
 from neurofuzzy.irsim.bridge import IrsimRun
 from neurofuzzy.world.drives import write_drive
 from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig
-
-#: Columns written beside the drive file's own.
-SENSOR_COLUMNS = ("theta_obs", "d_obs", "phi_command")
 
 
 def drive_columns(run: IrsimRun, config: RobotConfig = DEFAULT_CONFIG) -> dict[str, np.ndarray]:
@@ -55,19 +48,14 @@ def write_run_drive(run: IrsimRun, path: str | os.PathLike, config: RobotConfig 
     cols = drive_columns(run, config)
     if run.steps == 0:
         raise ValueError(f"{run.world}: the run took no step (nothing to write)")
+    obstacles: dict = {}
     if run.discs is not None:
         d = run.discs.tolist()
-        extra = {k: cols[k] for k in SENSOR_COLUMNS}
-        return write_drive(path, **{k: cols[k] for k in ("t", "x", "y", "theta", "phi", "v")},
-                           goal_x=run.goal[0], goal_y=run.goal[1], obstacle_x=d[0][0], obstacle_y=d[0][1],
-                           obstacle_r=d[0][2], extra_obstacles=[tuple(o) for o in d[1:]], extra=extra)  # fmt: skip
-    frame = pd.DataFrame({**{k: cols[k] for k in ("t", "x", "y", "theta", "phi", "v")},
-                          "goal_x": run.goal[0], "goal_y": run.goal[1],
-                          **{k: cols[k] for k in SENSOR_COLUMNS}})  # fmt: skip
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        frame.to_csv(tmp, index=False, na_rep="")
-    return path
+        obstacles = dict(obstacle_x=d[0][0], obstacle_y=d[0][1], obstacle_r=d[0][2],
+                         extra_obstacles=[tuple(o) for o in d[1:]])  # fmt: skip
+    return write_drive(path, **{k: cols[k] for k in ("t", "x", "y", "theta", "phi", "v", "theta_obs", "d_obs")},
+                       goal_x=run.goal[0], goal_y=run.goal[1], phi_max=config.phi_max,
+                       extra={"phi_command": cols["phi_command"]}, **obstacles)  # fmt: skip
 
 
 def lag_share(run: IrsimRun) -> float:
