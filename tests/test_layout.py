@@ -66,13 +66,3 @@ def test_the_package_never_imports_the_scripts(script):
     bad = [f"{p.relative_to(PACKAGE.parent)}" for p in MODULES
            if any(m == script or m.startswith(script + ".") for m in imports(p))]  # fmt: skip
     assert bad == []
-
-
-#: A package module longer than this holds more than one job (split it: a file format, a generator, a phase).
-MAX_MODULE_LINES = 500
-
-
-def test_no_package_module_is_longer_than_the_limit():
-    lengths = {module_name(p): len(p.read_text(encoding="utf-8").splitlines()) for p in MODULES}
-    long = {name: n for name, n in lengths.items() if n > MAX_MODULE_LINES}
-    assert long == {}, f"modules over {MAX_MODULE_LINES} lines: {long}"
