@@ -15,11 +15,18 @@ column            unit     meaning
 ``obstacle_y``    units
 ``obstacle_r``    units    obstacle radius, > 0
 ``id``            text     optional name; default ``row<N>`` (N from 1)
+``obstacles``     WKT      optional: obstacles of any shape (:mod:`neurofuzzy.world.shapes`)
 ================  =======  ==================================================
 
 Several obstacles: the k-th obstacle (k = 2, 3, ...) adds the group ``obstacle<k>_x, obstacle<k>_y,
 obstacle<k>_r``, its three cells left empty where a scenario has fewer. A file without such groups is the
 one-obstacle case and loads as before.
+
+**Shapes.** An optional ``obstacles`` column holds one WKT geometry per row (``POLYGON``, ``MULTIPOLYGON``,
+``LINESTRING``, ``MULTILINESTRING``, a ``GEOMETRYCOLLECTION`` of them; units, world frame), e.g.
+``POLYGON ((40 -5, 60 -5, 60 5, 40 5, 40 -5))`` or ``LINESTRING (0 10, 100 10)`` for a wall; an empty cell is
+none. In a row with shapes the first disc's three cells may be left empty (a world without discs). A file
+without the column loads as before.
 
 The shipped suites in ``data/scenarios/`` are made by this module's command line::
 
@@ -46,6 +53,8 @@ import torch
 
 from neurofuzzy.atomic import atomic_path
 from neurofuzzy.shipped import shipped_path
+from neurofuzzy.world.obstacles import Obstacles, clearance, segments_from_padded
+from neurofuzzy.world.shapes import parse_shapes, shapes_tensor
 from neurofuzzy.world.table_files import MAGNITUDE_LIMIT, MAGNITUDE_TEXT, delimiter_problem, not_a_regular_file
 
 #: The numeric columns of a scenario file, in order.
@@ -60,6 +69,8 @@ CLUTTERED_TRAIN_PATH = SCENARIO_DIR / "cluttered-train.csv"
 CLUTTERED_VALIDATION_PATH = SCENARIO_DIR / "cluttered-validation.csv"
 CLUTTERED_TEST_PATH = SCENARIO_DIR / "cluttered-test.csv"
 
+#: The optional column of WKT shapes.
+SHAPES_COLUMN = "obstacles"
 #: ``obstacle<k>_x`` etc. for k >= 2.
 _GROUP = re.compile(r"^obstacle(\d+)_(x|y|r)$")
 #: A start heading in radians lies within +-2 pi (a little slack); one in degrees is beyond it but near 0.
@@ -104,6 +115,7 @@ class Scenarios:
     obstacle_r: torch.Tensor
     ids: list[str]
     extra_obstacles: torch.Tensor | None = None
+    shapes: list[str] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.ids)
@@ -117,6 +129,26 @@ class Scenarios:
                 raise ValueError(f"Scenarios.extra_obstacles: expected shape ({n}, K-1, 3), got {tuple(e.shape)}")
             if e.shape[1] == 0:
                 self.extra_obstacles = None
+        if self.shapes is not None:
+            if len(self.shapes) != n:
+                raise ValueError(f"Scenarios.shapes: expected {n} WKT cells, got {len(self.shapes)}")
+            if not any(t.strip() for t in self.shapes):
+                self.shapes = None
+
+    @property
+    def needs_world(self) -> bool:
+        """True when a scenario has a shape or no first disc: the simulator then uses :meth:`obstacles`."""
+        return self.shapes is not None or bool(torch.isnan(self.obstacle_r).any())
+
+    def obstacles(self) -> Obstacles:
+        """Every obstacle as one :class:`~neurofuzzy.world.obstacles.Obstacles` (device and dtype of the
+        scenarios): the discs (an empty first disc masked) and the shapes' segments."""
+        discs, mask = self.padded_obstacles()
+        world = Obstacles.from_discs(discs, mask)
+        if self.shapes is None:
+            return world
+        seg, pid = shapes_tensor(self.shapes, dtype=self.start_x.dtype, device=self.start_x.device)
+        return world.with_segments(*segments_from_padded(seg, pid))
 
     @property
     def max_obstacles(self) -> int:
@@ -158,11 +190,15 @@ class Scenarios:
             picked = idx.tolist()
         pos = torch.tensor(picked, dtype=torch.long, device=self.start_x.device)
         extra = self._extra(lambda e: _trim(e[pos.to(e.device)]))
+        if self.shapes is not None:
+            extra["shapes"] = [self.shapes[i] for i in picked]
         return Scenarios(**{k: v[pos] for k, v in self.tensors().items()}, ids=[self.ids[i] for i in picked], **extra)
 
     def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> Scenarios:
         """A copy on ``device`` with floating ``dtype`` (None keeps the current one)."""
         extra = self._extra(lambda e: e.to(device=device, dtype=dtype))
+        if self.shapes is not None:
+            extra["shapes"] = list(self.shapes)
         return Scenarios(
             **{k: v.to(device=device, dtype=dtype) for k, v in self.tensors().items()}, ids=list(self.ids), **extra
         )
@@ -181,6 +217,8 @@ class Scenarios:
                 pad = e.new_full((len(p), k - 1 - e.shape[1], 3), math.nan)
                 rows.append(torch.cat([e, pad], dim=1))
             extra = {"extra_obstacles": torch.cat(rows)}
+        if any(p.shapes is not None for p in parts):
+            extra["shapes"] = [t for p in parts for t in (p.shapes or [""] * len(p))]
         return Scenarios(
             **{name: torch.cat([getattr(p, name) for p in parts]) for name in COLUMNS},
             ids=[i for p in parts for i in p.ids],
@@ -218,6 +256,18 @@ def _check_geometry(s: Scenarios, path: str | os.PathLike) -> None:
                 )
         for i in torch.nonzero(bad_r).flatten().tolist()[:1]:
             raise ScenarioFileError(path, i + 1, col, f"expected a radius > 0, got {r[i].item():g}")
+
+
+def _check_shapes(s: Scenarios, path: str | os.PathLike) -> None:
+    """Refuse a start or a goal inside a polygon or on a wall."""
+    if s.shapes is None:
+        return
+    seg, pid = shapes_tensor(s.shapes)
+    world = Obstacles.from_discs(s.start_x.new_zeros((len(s), 0, 3))).with_segments(*segments_from_padded(seg, pid))
+    for name, px, py in (("start", s.start_x, s.start_y), ("goal", s.goal_x, s.goal_y)):
+        for i in torch.nonzero(clearance(world, px, py) <= 0).flatten().tolist()[:1]:
+            raise ScenarioFileError(path, i + 1, SHAPES_COLUMN, f"the {name} ({px[i].item():g}, {py[i].item():g}) "
+                                    "is inside a polygon or on a wall")  # fmt: skip
 
 
 def _number(path: Path, row_no: int, column: str, raw: str) -> float:
@@ -296,9 +346,19 @@ def load_scenarios(path: str | os.PathLike) -> Scenarios:
             extra: list[list[list[float]]] = []
             ids: list[str] = []
             seen: dict[str, int] = {}
+            shapes: list[str] = []
             for row_no, row in enumerate(reader, start=1):
+                shape = (row.get(SHAPES_COLUMN) or "").strip()
+                if shape:
+                    try:
+                        parse_shapes(shape)
+                    except ValueError as e:
+                        raise ScenarioFileError(path, row_no, SHAPES_COLUMN, str(e)) from None
+                shapes.append(shape)
+                no_disc = shape and not any((row.get(c) or "").strip() for c in COLUMNS[5:])
                 for c in COLUMNS:
-                    values[c].append(_number(path, row_no, c, (row.get(c) or "").strip()))
+                    raw = (row.get(c) or "").strip()
+                    values[c].append(math.nan if no_disc and c in COLUMNS[5:] else _number(path, row_no, c, raw))
                 cells = []
                 for cols in groups:
                     raws = [(row.get(c) or "").strip() for c in cols]
@@ -327,9 +387,12 @@ def load_scenarios(path: str | os.PathLike) -> Scenarios:
         trimmed = _trim(torch.tensor(extra, dtype=torch.float64))  # (R, K-1, 3)
         if trimmed is not None:
             more = {"extra_obstacles": trimmed}
+    if any(shapes):
+        more["shapes"] = shapes
     s = Scenarios(**{c: torch.tensor(values[c], dtype=torch.float64) for c in COLUMNS}, ids=ids, **more)
     _check_start_goal_apart(s, path)
     _check_geometry(s, path)
+    _check_shapes(s, path)
     return s
 
 
@@ -352,6 +415,7 @@ def save_scenarios(scenarios: Scenarios, path: str | os.PathLike) -> None:
     k = scenarios.max_obstacles
     extra = [] if k == 1 else scenarios.extra_obstacles.detach().to("cpu", torch.float64).tolist()
     head = ["id", *COLUMNS, *(c for j in range(2, k + 1) for c in obstacle_columns(j))]
+    head += [SHAPES_COLUMN] if scenarios.shapes is not None else []
     with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(head)
@@ -359,7 +423,9 @@ def save_scenarios(scenarios: Scenarios, path: str | os.PathLike) -> None:
             more = []
             for x, y, r in extra[i] if extra else []:
                 more += ["", "", ""] if math.isnan(r) else [repr(x), repr(y), repr(r)]
-            w.writerow((ident, *(repr(cols[c][i]) for c in COLUMNS), *more))
+            more += [scenarios.shapes[i]] if scenarios.shapes is not None else []
+            first = ["" if math.isnan(cols[c][i]) else repr(cols[c][i]) for c in COLUMNS]
+            w.writerow((ident, *first, *more))
 
 
 def canonical_scenario() -> Scenarios:

@@ -83,6 +83,7 @@ from neurofuzzy.world.navigation import (
     perceive_scene,
     wrap_angle,
 )
+from neurofuzzy.world.obstacles import Obstacles, chord_hits
 from neurofuzzy.world.scenarios import Scenarios
 from neurofuzzy.world.scene import Scene
 
@@ -201,11 +202,17 @@ class BatchRobots:
             self._obstacles = obs.permute(2, 0, 1).contiguous().permute(1, 2, 0)
         else:
             self._obstacles = self._mask = None
+        need = s.needs_world or self.config.perception == "scan"
+        self._world = s.obstacles() if need else None
+        # Collision is swept: the step's chord is checked against every obstacle (:meth:`_check`).
+        self._swept = self._world if self._world is not None else Obstacles.from_discs(*s.padded_obstacles())
+        self.generator = torch.Generator(device=s.start_x.device).manual_seed(SCAN_SEED)
         self.x, self.y, self.theta = s.start_x.clone(), s.start_y.clone(), wrap_angle(s.start_theta.clone())
         self.outcome = torch.zeros(len(s), dtype=torch.int8, device=s.start_x.device)
         self.steps = torch.zeros(len(s), dtype=torch.long, device=s.start_x.device)
         self.abs_phi_sum = torch.zeros_like(self.x)
         self.min_clearance = torch.full_like(self.x, math.inf)
+        self._clearance = torch.full_like(self.x, math.inf)
         self._check(torch.ones_like(self.outcome, dtype=torch.bool))
         return self.state()
 
@@ -213,21 +220,31 @@ class BatchRobots:
         s = self.scenarios
         return Scene(
             self.x, self.y, self.theta, s.goal_x, s.goal_y, s.obstacle_x, s.obstacle_y, s.obstacle_r,
-            self._obstacles, self._mask,
+            self._obstacles, self._mask, self._world,
         )  # fmt: skip
 
     @property
     def active(self) -> torch.Tensor:
         return self.outcome == Outcome.RUNNING
 
-    def _check(self, moved: torch.Tensor) -> None:
-        """Termination at the current pose for the robots in ``moved``: collision, then goal, then timeout."""
+    def _check(self, moved: torch.Tensor, before: tuple[torch.Tensor, torch.Tensor] | None = None) -> None:
+        """Termination at the current pose for the robots in ``moved``: collision (at the pose, or on the way
+        from ``before``, the previous position), then goal, then timeout."""
         s, c = self.scenarios, self.config
         clearance = self.state().clearance() - c.robot_radius
         self.min_clearance = torch.where(moved, torch.minimum(self.min_clearance, clearance), self.min_clearance)
         at_goal = torch.hypot(s.goal_x - self.x, s.goal_y - self.y) <= c.goal_tolerance
+        collided = clearance < 0
+        if before is not None:
+            # A chord that meets an obstacle passes within half its length of one of its ends, so only robots
+            # that close (at either end) need the swept test; on most steps none is.
+            near = moved & (torch.minimum(self._clearance, clearance) <= 0.5 * c.speed * c.dt)
+            if bool(near.any()):
+                hit = chord_hits(self._swept, *before, self.x, self.y, c.robot_radius)
+                collided = collided | (near & hit)
+        self._clearance = torch.where(moved, clearance, self._clearance)
         new = torch.where(
-            clearance < 0,
+            collided,
             Outcome.COLLISION,
             torch.where(at_goal, Outcome.GOAL, torch.where(self.steps >= c.max_steps, Outcome.TIMEOUT, 0)),
         ).to(torch.int8)
@@ -239,12 +256,13 @@ class BatchRobots:
         moving = self.active
         phi = phi.to(self.x.dtype).clamp(-c.phi_max, c.phi_max)
         nx, ny, nt = integrate(self.x, self.y, self.theta, phi, c)
+        before = (self.x, self.y)
         self.x = torch.where(moving, nx, self.x)
         self.y = torch.where(moving, ny, self.y)
         self.theta = torch.where(moving, nt, self.theta)
         self.steps = self.steps + moving
         self.abs_phi_sum = self.abs_phi_sum + torch.where(moving, phi.abs(), 0.0)
-        self._check(moving)
+        self._check(moving, before)
         return self.state()
 
     def result(self, trajectory: Trajectory | None = None) -> SimulationResult:
@@ -255,6 +273,9 @@ class BatchRobots:
             self.outcome, self.steps, steps_f * (c.speed * c.dt), self.min_clearance, effort, trajectory
         )
 
+
+#: Seed of the simulated scan's noise and dropouts (each :meth:`BatchRobots.reset` restarts the draws).
+SCAN_SEED = 0
 
 #: CPU intra-op threads :func:`simulate` uses unless told otherwise.
 DEFAULT_THREADS = 1
@@ -317,13 +338,13 @@ def _simulate(
 
     def policy(st: RobotState) -> tuple[torch.Tensor, ...]:
         if controller is not None:
-            cmd = command_scene(controller, st, config)
+            cmd = command_scene(controller, st, config, robots.generator)
             return cmd.phi, cmd.theta_obs, cmd.d_obs, cmd.theta_rep, cmd.seen
         phi = torch.as_tensor(steering(st), dtype=st.x.dtype, device=st.x.device).reshape(st.x.shape)
         phi = phi.clamp(-config.phi_max, config.phi_max)
         if not record:
             return (phi,)
-        p = perceive_scene(st, config)
+        p = perceive_scene(st, config, robots.generator)
         return phi, p.theta_obs, p.d_obs, torch.full_like(phi, math.nan), p.seen
 
     n = 0
