@@ -123,9 +123,26 @@ def perceive_scan(
         (units) and ``seen``, each of the scan's batch shape (``(R,)``, or ``()`` for one robot). Where no return
         is in view, ``seen`` is False, ``theta_obs`` 0 and ``d_obs`` ``inf`` (a scan knows nothing further).
     """
-    px, py = scan_points(scan, mount_x, mount_y, mount_yaw)  # (..., B)
+    r = torch.where(scan.valid(), scan.ranges, torch.nan)
+    return perceive_returns(r, scan.angles(), field_of_view_deg, sensor_range, mount_x, mount_y, mount_yaw)
+
+
+def perceive_returns(
+    ranges: torch.Tensor,
+    angles: torch.Tensor,
+    field_of_view_deg: float = 90.0,
+    sensor_range: float = 30.0,
+    mount_x: float = 0.0,
+    mount_y: float = 0.0,
+    mount_yaw: float = 0.0,
+) -> Perception:
+    """:func:`perceive_scan` for returns given beam by beam: ``ranges`` ``(..., C)`` (``nan`` = not a valid
+    return) at sensor-frame ``angles`` (rad, ``(..., C)`` or ``(C,)``), e.g. the few beams the simulated sensor
+    casts (:mod:`neurofuzzy.world.range_sensor`). Same outputs as :func:`perceive_scan`."""
+    a = angles + mount_yaw
+    px, py = mount_x + ranges * torch.cos(a), mount_y + ranges * torch.sin(a)  # (..., C)
     dist = torch.hypot(px, py)
-    theta_obs = theta_obs_from_bearing(torch.atan2(py, px))  # (..., B), deg, the paper's sign
+    theta_obs = theta_obs_from_bearing(torch.atan2(py, px))  # (..., C), deg, the paper's sign
     in_view = (dist <= sensor_range) & (theta_obs.abs() <= field_of_view_deg)  # False where nan
     d = torch.where(in_view, dist, torch.inf)
     k = d.argmin(dim=-1, keepdim=True)  # (..., 1)

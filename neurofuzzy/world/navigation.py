@@ -22,15 +22,24 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import torch
 
-from neurofuzzy.settings import check_fields, setting
+from neurofuzzy.settings import ConfigError, check_fields, setting
+from neurofuzzy.world.obstacles import Obstacles, segment_closest
 from neurofuzzy.world.scene import Scene
 
 #: A repulsive controller: ``(B, 2)`` inputs ``[theta_obs (deg), d_obs (units)]`` -> ``(B, 1)`` theta_rep (deg).
 RepulsiveController = Callable[[torch.Tensor], torch.Tensor]
+
+
+def _has_body(cfg: RobotConfig) -> bool:
+    return cfg.length > 0
+
+
+def _scanning(cfg: RobotConfig) -> bool:
+    return cfg.perception == "scan"
 
 
 @dataclass(frozen=True)
@@ -54,9 +63,53 @@ class RobotConfig:
     robot_radius: float = setting(0.0, "footprint radius around the reference point: a collision is "
                                   "d_obs < robot_radius (0: the point)", "units", minimum=0,
                                   flag="--robot-radius")  # fmt: skip
+    length: float = setting(0.0, "a rectangular body of this length along the heading (0: no rectangle, the "
+                            "point or disc of --robot-radius); with --robot-width", "units", minimum=0)  # fmt: skip
+    width: float = setting(0.0, "the rectangle's width", "units", minimum=0, applies=_has_body,
+                           applies_text="--robot-length > 0")  # fmt: skip
+    rear_overhang: float = setting(0.0, "how far the rectangle reaches behind the reference point (the rear "
+                                   "axle); it reaches length - rear_overhang ahead", "units", minimum=0,
+                                   applies=_has_body, applies_text="--robot-length > 0")  # fmt: skip
+    perception: Literal["geometry", "scan"] = setting(
+        "geometry", "what the controller's inputs come from: geometry (the exact nearest surface in view) or scan "
+        "(a simulated range sensor, ROS LaserScan conventions; docs/simulation.md)", flag="--perception")  # fmt: skip
+    scan_beams: int = setting(181, "beams of the simulated scan, evenly spaced over --scan-fov-deg", "beams",
+                              flag="--scan-beams", minimum=2, applies=_scanning,
+                              applies_text="--perception scan")  # fmt: skip
+    scan_fov_deg: float = setting(180.0, "the scan's whole angle, centred on the sensor's heading (180: +-90 deg)",
+                                  "deg", flag="--scan-fov-deg", exclusive_minimum=0, maximum=360,
+                                  applies=_scanning, applies_text="--perception scan")  # fmt: skip
+    scan_range: float = setting(30.0, "the scan's range_max (farther: no return, inf)", "units",
+                                flag="--scan-range", exclusive_minimum=0, applies=_scanning,
+                                applies_text="--perception scan")  # fmt: skip
+    scan_noise_std: float = setting(0.0, "Gaussian noise added to every return", "units", flag="--scan-noise-std",
+                                    minimum=0, applies=_scanning, applies_text="--perception scan")  # fmt: skip
+    scan_dropout: float = setting(0.0, "share of beams that return nothing (drawn per beam and step)", "1",
+                                  flag="--scan-dropout", minimum=0, exclusive_maximum=1, applies=_scanning,
+                                  applies_text="--perception scan")  # fmt: skip
+    scan_mount_x: float = setting(0.0, "the sensor's position ahead of the reference point", "units",
+                                  flag="--scan-mount-x", applies=_scanning,
+                                  applies_text="--perception scan")  # fmt: skip
+    scan_mount_y: float = setting(0.0, "... and to its left", "units", flag="--scan-mount-y", applies=_scanning,
+                                  applies_text="--perception scan")  # fmt: skip
+    scan_mount_yaw_deg: float = setting(0.0, "the sensor's heading relative to the robot's", "deg",
+                                        flag="--scan-mount-yaw", applies=_scanning,
+                                        applies_text="--perception scan")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)
+        if self.length > 0 and (self.width <= 0 or self.rear_overhang >= self.length):
+            problem = (
+                "needs --robot-width > 0"
+                if self.width <= 0
+                else f"--robot-rear-overhang {self.rear_overhang:g} must be < --robot-length {self.length:g}"
+            )
+            raise ConfigError(type(self), "length", f"a rectangular body {problem}")  # fmt: skip
+
+    @property
+    def has_body(self) -> bool:
+        """True when the robot is a rectangle (``length`` > 0) rather than a point or a disc."""
+        return self.length > 0
 
     @property
     def phi_max(self) -> float:
@@ -126,18 +179,52 @@ def perceive(
     return Perception(theta_obs, d_obs, seen)
 
 
-def perceive_scene(scene: Scene, config: RobotConfig) -> Perception:
+def perceive_obstacles(
+    x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor, world: Obstacles, config: RobotConfig
+) -> Perception:
+    """Exact geometry among obstacles of any shape: every primitive's nearest surface point (a disc's lies
+    towards its centre, a segment's is its closest point); a primitive is **in view** when that point is within
+    ``sensor_range`` and ``field_of_view_deg``; the nearest in view is perceived, else the nearest of all with
+    ``seen`` False (as :func:`perceive_scene`). Pose ``(R,)``; outputs ``(R,)``."""
+    parts_d, parts_b = [], []
+    if world.discs.shape[-2]:
+        dx, dy = world.discs[..., 0] - x.unsqueeze(-1), world.discs[..., 1] - y.unsqueeze(-1)
+        parts_d.append(torch.where(world.disc_mask, torch.hypot(dx, dy) - world.discs[..., 2], torch.inf))
+        parts_b.append(torch.atan2(dy, dx))
+    if world.has_segments:
+        dist, qx, qy = segment_closest(world.segments, x, y)
+        parts_d.append(torch.where(world.segment_mask, dist, torch.inf))
+        parts_b.append(torch.atan2(qy - y.unsqueeze(-1), qx - x.unsqueeze(-1)))
+    if not parts_d:  # an empty world: nothing to see, nothing near
+        inf = torch.full_like(x, torch.inf)
+        return Perception(torch.zeros_like(x), inf, torch.zeros_like(x, dtype=torch.bool))
+    d = torch.cat(parts_d, dim=-1)  # (R, K) surface distances
+    theta_obs = theta_obs_from_bearing(wrap_angle(torch.cat(parts_b, dim=-1) - theta.unsqueeze(-1)))
+    in_view = (d <= config.sensor_range) & (theta_obs.abs() <= config.field_of_view_deg)
+    k = torch.where(in_view, d, d + 1e6).argmin(dim=-1, keepdim=True)  # (R, 1)
+    return Perception(theta_obs.gather(-1, k).squeeze(-1), d.gather(-1, k).squeeze(-1),
+                      in_view.gather(-1, k).squeeze(-1))  # fmt: skip
+
+
+def perceive_scene(scene: Scene, config: RobotConfig, generator: torch.Generator | None = None) -> Perception:
     """What the robot perceives among several obstacles: the **nearest obstacle surface in view**.
 
     Every obstacle's bearing and surface distance are computed as in :func:`perceive`; among those in view
     (``d_obs <= sensor_range`` and ``abs(theta_obs) <= field_of_view``) the one with the smallest ``d_obs`` is
     the controller's input. When none is in view, the nearest obstacle is reported with ``seen`` False. With
     one obstacle per robot (K = 1) this is :func:`perceive` itself, bit for bit. All outputs ``(R,)``.
+    A scene with a ``world`` (shapes) goes through :func:`perceive_obstacles`; ``config.perception == "scan"``
+    perceives through the simulated range sensor instead (:func:`neurofuzzy.world.range_sensor.perceive_by_scan`,
+    its noise drawn from ``generator``).
     """
+    if config.perception == "scan":
+        from neurofuzzy.world.range_sensor import perceive_by_scan
+
+        return perceive_by_scan(scene.obstacle_world(), scene.x, scene.y, scene.theta, config, generator)
+    if scene.world is not None:
+        return perceive_obstacles(scene.x, scene.y, scene.theta, scene.world, config)
     if scene.single:
-        return perceive(
-            scene.x, scene.y, scene.theta, scene.obstacle_x, scene.obstacle_y, scene.obstacle_r, config
-        )
+        return perceive(scene.x, scene.y, scene.theta, scene.obstacle_x, scene.obstacle_y, scene.obstacle_r, config)
     obs, mask = scene.padded()  # (R, K, 3), (R, K)
     ox, oy, r = obs[..., 0], obs[..., 1], obs[..., 2]  # (R, K) each; contiguous when built by the simulator
     dx, dy = ox - scene.x.unsqueeze(-1), oy - scene.y.unsqueeze(-1)  # (R, K)
@@ -221,16 +308,17 @@ def command(
     called on every robot at once and its output is ignored where the obstacle is unseen. One obstacle per
     robot; :func:`command_scene` takes a :class:`~neurofuzzy.world.scene.Scene` with several.
     """
-    return command_scene(
-        controller, Scene(x, y, theta, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r), config
-    )
+    return command_scene(controller, Scene(x, y, theta, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r), config)
 
 
-def command_scene(controller: RepulsiveController, scene: Scene, config: RobotConfig) -> Command:
+def command_scene(
+    controller: RepulsiveController, scene: Scene, config: RobotConfig, generator: torch.Generator | None = None
+) -> Command:
     """:func:`command` for a :class:`~neurofuzzy.world.scene.Scene`: the controller's inputs are those of the
-    nearest obstacle surface in view (:func:`perceive_scene`); the law and Table 1 are unchanged."""
+    nearest obstacle surface in view (:func:`perceive_scene`, ``generator`` for a noisy scan); the law and
+    Table 1 are unchanged."""
     x, y, theta, goal_x, goal_y = scene.x, scene.y, scene.theta, scene.goal_x, scene.goal_y
-    p = perceive_scene(scene, config)
+    p = perceive_scene(scene, config, generator)
     inputs = torch.stack([p.theta_obs, p.d_obs], dim=-1)  # (R, 2)
     with torch.no_grad():
         raw = controller(inputs)

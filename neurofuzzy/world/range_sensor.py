@@ -1,0 +1,153 @@
+"""The simulated range sensor (``--perception scan``): a 2-D LiDAR in ROS ``sensor_msgs/LaserScan`` conventions,
+batched over R robots, and the controller's inputs from it.
+
+**The sensor** sits at ``(scan_mount_x, scan_mount_y)`` in the reference point's frame (x forward, y left; units)
+looking ``scan_mount_yaw_deg`` to the left of the heading. Its ``scan_beams`` beams are evenly spaced
+counter-clockwise over ``scan_fov_deg`` centred on its heading: ``angle_min = -fov/2``, ``angle_increment =
+fov / (beams - 1)`` (both ends are beams: 181 beams over 180 deg are 1 deg apart); a full circle (360 deg) has
+``angle_min = -pi``, ``angle_increment = 2 pi / beams``. A beam returns the distance to the first surface it
+meets, ``inf`` when it meets none within ``scan_range`` (``range_max``; ``range_min`` is 0), plus Gaussian noise
+of ``scan_noise_std``; a share ``scan_dropout`` of beams, drawn per beam and step, returns nothing (``inf``).
+:func:`simulate_scan` gives this whole scan (every beam cast: for figures, logs and checks).
+
+**Perception** is :func:`neurofuzzy.world.laser_scan.perceive_returns`: the nearest valid return in view, moved
+into the reference point's frame. :func:`perceive_by_scan` gets it without casting every beam: each primitive's
+nearest surface point within the sensor's wedge is found analytically
+(:func:`neurofuzzy.world.rays.nearest_in_wedge`), and only the beams next to those points are cast (against
+every obstacle, so occlusion counts). Without noise and dropouts this is exact for a sensor at the reference
+point: a convex primitive's range along the beams has one minimum, next to its nearest point, so the nearest
+return of the whole scan is on one of these beams. With noise or dropouts, :data:`NOISY_WINDOW` more beams on
+each side are cast (a beam farther off wins only if its noise exceeds its extra range); with a mount away from
+the reference point the beams are chosen from the sensor's view, so the nearest return *from the reference
+point* may lie a beam or two off them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+
+from neurofuzzy.world.laser_scan import LaserScan, perceive_returns, perceive_scan
+from neurofuzzy.world.navigation import Perception, RobotConfig
+from neurofuzzy.world.obstacles import Obstacles
+from neurofuzzy.world.rays import disc_hits, nearest_in_wedge, ray_distances, segment_hits
+
+#: Beams cast on each side of the two next to a primitive's nearest point when the scan is noisy or drops beams.
+NOISY_WINDOW = 8
+
+
+def scan_angles(config: RobotConfig) -> tuple[float, float]:
+    """``(angle_min, angle_increment)`` of the scan, rad, sensor frame (see the module text)."""
+    fov = math.radians(config.scan_fov_deg)
+    if fov >= 2 * math.pi:
+        return -math.pi, 2 * math.pi / config.scan_beams
+    return -fov / 2, fov / (config.scan_beams - 1)
+
+
+def sensor_pose(
+    x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor, config: RobotConfig
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The sensor's world pose ``(x, y, heading)``, each ``(R,)``, for the reference point's pose ``(R,)``."""
+    c, s = torch.cos(theta), torch.sin(theta)
+    mx, my = config.scan_mount_x, config.scan_mount_y
+    return x + c * mx - s * my, y + s * mx + c * my, theta + math.radians(config.scan_mount_yaw_deg)
+
+
+def _corrupt(ranges: torch.Tensor, config: RobotConfig, generator: torch.Generator | None) -> torch.Tensor:
+    """Noise, dropouts and ``range_max`` applied to noiseless ranges ``(R, C)`` (``nan`` stays ``nan``)."""
+    if config.scan_noise_std > 0:
+        noise = torch.randn(ranges.shape, generator=generator, dtype=ranges.dtype, device=ranges.device)
+        ranges = ranges + config.scan_noise_std * noise
+    if config.scan_dropout > 0:
+        drop = torch.rand(ranges.shape, generator=generator, dtype=ranges.dtype, device=ranges.device)
+        ranges = torch.where(drop < config.scan_dropout, torch.inf, ranges)
+    return torch.where(ranges > config.scan_range, torch.inf, ranges)
+
+
+def simulate_scan(
+    world: Obstacles,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    theta: torch.Tensor,
+    config: RobotConfig,
+    generator: torch.Generator | None = None,
+) -> LaserScan:
+    """The whole scan of R robots at poses ``(R,)``: every beam cast, ``ranges`` ``(R, scan_beams)``."""
+    angle_min, inc = scan_angles(config)
+    sx, sy, st = sensor_pose(x, y, theta, config)
+    i = torch.arange(config.scan_beams, dtype=x.dtype, device=x.device)
+    ranges = ray_distances(world, sx, sy, st.unsqueeze(-1) + (angle_min + i * inc))  # (R, B)
+    return LaserScan(_corrupt(ranges, config, generator), angle_min, inc, 0.0, config.scan_range)
+
+
+def _own_hits(world: Obstacles, sx: torch.Tensor, sy: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
+    """``(R, K, W)`` range of the beams ``angles`` ``(R, K, W)`` to primitive k itself (discs first), inf on
+    padding: each primitive's candidate beams are cast against it alone."""
+    kd = world.discs.shape[-2]
+    parts = []
+    if kd:
+        d = world.discs.unsqueeze(-2)  # (R, Kd, 1, 3): one disc per "robot" row of the broadcast
+        a = angles[:, :kd]
+        hit = disc_hits(d.flatten(0, 1), sx.repeat_interleave(kd), sy.repeat_interleave(kd), a.flatten(0, 1))
+        parts.append(torch.where(world.disc_mask.unsqueeze(-1), hit.view(a.shape), torch.inf))
+    if world.has_segments:
+        ks = world.segments.shape[-2]
+        g = world.segments.unsqueeze(-2)  # (R, Ks, 1, 4)
+        a = angles[:, kd:]
+        hit = segment_hits(g.flatten(0, 1), sx.repeat_interleave(ks), sy.repeat_interleave(ks), a.flatten(0, 1))
+        parts.append(torch.where(world.segment_mask.unsqueeze(-1), hit.view(a.shape), torch.inf))
+    return torch.cat(parts, dim=1)
+
+
+def perceive_by_scan(
+    world: Obstacles,
+    x: torch.Tensor,
+    y: torch.Tensor,
+    theta: torch.Tensor,
+    config: RobotConfig,
+    generator: torch.Generator | None = None,
+) -> Perception:
+    """What the controller perceives through the simulated sensor at poses ``(R,)``: the nearest valid return
+    in view (``field_of_view_deg``, ``sensor_range`` from the reference point). Only the beams next to each
+    primitive's nearest point in the sensor's wedge are cast (see the module text). Outputs ``(R,)``; nothing in
+    view: ``seen`` False, ``theta_obs`` 0, ``d_obs`` inf."""
+    angle_min, inc = scan_angles(config)
+    b = config.scan_beams
+    fov = math.radians(config.scan_fov_deg)
+    yaw = math.radians(config.scan_mount_yaw_deg)
+    mount = (config.scan_mount_x, config.scan_mount_y, yaw)
+    nothing = Perception(torch.zeros_like(x), torch.full_like(x, torch.inf), torch.zeros_like(x, dtype=torch.bool))
+    if config.scan_mount_x != 0 or config.scan_mount_y != 0:  # off the reference point: every beam is cast
+        scan = simulate_scan(world, x, y, theta, config, generator)
+        return perceive_scan(scan, config.field_of_view_deg, config.sensor_range, *mount)
+    # The sensor at the reference point: its beams that count lie in both its wedge and the view.
+    view = math.radians(config.field_of_view_deg)
+    lo, hi = (-math.pi, math.pi) if fov >= 2 * math.pi else (yaw - fov / 2, yaw + fov / 2)
+    lo, hi = max(lo, -view), min(hi, view)
+    if lo > hi or world.discs.shape[-2] + world.segments.shape[-2] == 0:
+        return nothing
+    mid = (lo + hi) / 2
+    sx, sy, st = x, y, theta + yaw
+    near = nearest_in_wedge(world, x, y, theta + mid, (hi - lo) / 2, min(config.scan_range, config.sensor_range))
+    near = near._replace(bearing=near.bearing + (mid - yaw))  # (R, K), now in the sensor's frame
+    noisy = config.scan_noise_std > 0 or config.scan_dropout > 0
+    # The two beams around the nearest point, and one more each side: a beam exactly on the view's edge may fall
+    # out of it by rounding, leaving its inner neighbour the nearest.
+    w = NOISY_WINDOW if noisy else 1
+    offsets = torch.arange(-w, w + 2, device=x.device)  # floor - w .. floor + 1 + w
+    idx = torch.floor((near.bearing - angle_min) / inc).long().unsqueeze(-1) + offsets  # (R, K, W)
+    idx = torch.remainder(idx, b) if fov >= 2 * math.pi else idx.clamp(0, b - 1)
+    beam = angle_min + idx.to(x.dtype) * inc  # (R, K, W), sensor frame
+    world_angle = st[:, None, None] + beam
+    # Exact without noise: the scan's nearest return is on a primitive's own nearest beam, cast against that
+    # primitive alone (where another occludes it, the occluder's own beam is nearer still).
+    ranges = _own_hits(world, sx, sy, world_angle)
+    ranges = torch.where(torch.isfinite(near.distance).unsqueeze(-1), ranges, torch.inf)
+    if noisy:  # one scan: every beam once, with its own noise and dropout (beams no candidate cast: inf)
+        full = torch.full((x.shape[0], b), torch.inf, dtype=x.dtype, device=x.device)
+        full = full.scatter_reduce(-1, idx.flatten(1), ranges.flatten(1), reduce="amin")
+        scan = LaserScan(_corrupt(full, config, generator), angle_min, inc, 0.0, config.scan_range)
+        return perceive_scan(scan, config.field_of_view_deg, config.sensor_range, *mount)
+    ranges = torch.where(ranges <= config.scan_range, ranges, torch.nan).flatten(1)
+    return perceive_returns(ranges, beam.flatten(1), config.field_of_view_deg, config.sensor_range, *mount)
