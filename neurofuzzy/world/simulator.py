@@ -75,6 +75,7 @@ from typing import NamedTuple
 
 import torch
 
+from neurofuzzy.world.body import body_clearance, swept_body_hits
 from neurofuzzy.world.navigation import (
     DEFAULT_CONFIG,
     RepulsiveController,
@@ -231,11 +232,16 @@ class BatchRobots:
         """Termination at the current pose for the robots in ``moved``: collision (at the pose, or on the way
         from ``before``, the previous position), then goal, then timeout."""
         s, c = self.scenarios, self.config
-        clearance = self.state().clearance() - c.robot_radius
+        if c.has_body:
+            clearance = body_clearance(self._swept, self.x, self.y, self.theta, c) - c.robot_radius
+        else:
+            clearance = self.state().clearance() - c.robot_radius
         self.min_clearance = torch.where(moved, torch.minimum(self.min_clearance, clearance), self.min_clearance)
         at_goal = torch.hypot(s.goal_x - self.x, s.goal_y - self.y) <= c.goal_tolerance
         collided = clearance < 0
-        if before is not None:
+        if before is not None and c.has_body:
+            collided = collided | swept_body_hits(self._swept, before, self.x, self.y, self.theta, c)
+        elif before is not None:
             # A chord that meets an obstacle passes within half its length of one of its ends, so only robots
             # that close (at either end) need the swept test; on most steps none is.
             near = moved & (torch.minimum(self._clearance, clearance) <= 0.5 * c.speed * c.dt)
