@@ -33,6 +33,8 @@ from neurofuzzy.world.navigation import Perception, RobotConfig
 from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.rays import disc_hits, nearest_in_wedge, ray_distances, segment_hits
 
+#: Primitives (the nearest in the sensor's wedge) whose beams are cast; more only where it could matter.
+CANDIDATES = 2
 #: Beams cast on each side of the two next to a primitive's nearest point when the scan is noisy or drops beams.
 NOISY_WINDOW = 8
 
@@ -81,23 +83,24 @@ def simulate_scan(
     return LaserScan(_corrupt(ranges, config, generator), angle_min, inc, 0.0, config.scan_range)
 
 
-def _own_hits(world: Obstacles, sx: torch.Tensor, sy: torch.Tensor, angles: torch.Tensor) -> torch.Tensor:
-    """``(R, K, W)`` range of the beams ``angles`` ``(R, K, W)`` to primitive k itself (discs first), inf on
-    padding: each primitive's candidate beams are cast against it alone."""
+def _own_hits(world: Obstacles, k: torch.Tensor, sx: torch.Tensor, sy: torch.Tensor,
+              angles: torch.Tensor) -> torch.Tensor:  # fmt: skip
+    """``(R, J, W)`` range of the beams ``angles`` ``(R, J, W)`` (world, rad) from ``(sx, sy)`` ``(R,)`` to the
+    primitive ``k`` ``(R, J)`` (an index into discs then segments) itself, alone: inf where it misses."""
     kd = world.discs.shape[-2]
-    parts = []
+    r, j, w = angles.shape
+    ox, oy = sx.repeat_interleave(j), sy.repeat_interleave(j)
+    flat = angles.reshape(r * j, w)
+    out = torch.full_like(flat, torch.inf)
     if kd:
-        d = world.discs.unsqueeze(-2)  # (R, Kd, 1, 3): one disc per "robot" row of the broadcast
-        a = angles[:, :kd]
-        hit = disc_hits(d.flatten(0, 1), sx.repeat_interleave(kd), sy.repeat_interleave(kd), a.flatten(0, 1))
-        parts.append(torch.where(world.disc_mask.unsqueeze(-1), hit.view(a.shape), torch.inf))
+        kk = k.clamp(max=kd - 1).unsqueeze(-1)
+        disc = world.discs.gather(1, kk.expand(-1, -1, 3)).reshape(r * j, 1, 3)
+        out = torch.where((k < kd).reshape(-1, 1), disc_hits(disc, ox, oy, flat).squeeze(-1), out)
     if world.has_segments:
-        ks = world.segments.shape[-2]
-        g = world.segments.unsqueeze(-2)  # (R, Ks, 1, 4)
-        a = angles[:, kd:]
-        hit = segment_hits(g.flatten(0, 1), sx.repeat_interleave(ks), sy.repeat_interleave(ks), a.flatten(0, 1))
-        parts.append(torch.where(world.segment_mask.unsqueeze(-1), hit.view(a.shape), torch.inf))
-    return torch.cat(parts, dim=1)
+        kk = (k - kd).clamp(0, world.segments.shape[-2] - 1).unsqueeze(-1)
+        seg = world.segments.gather(1, kk.expand(-1, -1, 4)).reshape(r * j, 1, 4)
+        out = torch.where((k >= kd).reshape(-1, 1), segment_hits(seg, ox, oy, flat).squeeze(-1), out)
+    return out.view(r, j, w)
 
 
 def perceive_by_scan(
@@ -109,9 +112,9 @@ def perceive_by_scan(
     generator: torch.Generator | None = None,
 ) -> Perception:
     """What the controller perceives through the simulated sensor at poses ``(R,)``: the nearest valid return
-    in view (``field_of_view_deg``, ``sensor_range`` from the reference point). Only the beams next to each
-    primitive's nearest point in the sensor's wedge are cast (see the module text). Outputs ``(R,)``; nothing in
-    view: ``seen`` False, ``theta_obs`` 0, ``d_obs`` inf."""
+    in view (``field_of_view_deg``, ``sensor_range`` from the reference point). Only the beams next to the
+    nearest points of the :data:`CANDIDATES` nearest primitives in the sensor's wedge are cast (see the module
+    text). Outputs ``(R,)``; nothing in view: ``seen`` False, ``theta_obs`` 0, ``d_obs`` inf."""
     angle_min, inc = scan_angles(config)
     b = config.scan_beams
     fov = math.radians(config.scan_fov_deg)
@@ -123,31 +126,59 @@ def perceive_by_scan(
         return perceive_scan(scan, config.field_of_view_deg, config.sensor_range, *mount)
     # The sensor at the reference point: its beams that count lie in both its wedge and the view.
     view = math.radians(config.field_of_view_deg)
-    lo, hi = (-math.pi, math.pi) if fov >= 2 * math.pi else (yaw - fov / 2, yaw + fov / 2)
+    full = fov >= 2 * math.pi
+    lo, hi = (-math.pi, math.pi) if full else (yaw - fov / 2, yaw + fov / 2)
     lo, hi = max(lo, -view), min(hi, view)
-    if lo > hi or world.discs.shape[-2] + world.segments.shape[-2] == 0:
+    n_prim = world.discs.shape[-2] + world.segments.shape[-2]
+    if lo > hi or n_prim == 0:
         return nothing
     mid = (lo + hi) / 2
-    sx, sy, st = x, y, theta + yaw
+    st = theta + yaw
     near = nearest_in_wedge(world, x, y, theta + mid, (hi - lo) / 2, min(config.scan_range, config.sensor_range))
-    near = near._replace(bearing=near.bearing + (mid - yaw))  # (R, K), now in the sensor's frame
     noisy = config.scan_noise_std > 0 or config.scan_dropout > 0
-    # The two beams around the nearest point, and one more each side: a beam exactly on the view's edge may fall
-    # out of it by rounding, leaving its inner neighbour the nearest.
+    # The two beams around the nearest point, and one more each side (a beam exactly on the view's edge may fall
+    # out of it by rounding, leaving its inner neighbour the nearest); with noise, NOISY_WINDOW more.
     w = NOISY_WINDOW if noisy else 1
     offsets = torch.arange(-w, w + 2, device=x.device)  # floor - w .. floor + 1 + w
-    idx = torch.floor((near.bearing - angle_min) / inc).long().unsqueeze(-1) + offsets  # (R, K, W)
-    idx = torch.remainder(idx, b) if fov >= 2 * math.pi else idx.clamp(0, b - 1)
-    beam = angle_min + idx.to(x.dtype) * inc  # (R, K, W), sensor frame
-    world_angle = st[:, None, None] + beam
-    # Exact without noise: the scan's nearest return is on a primitive's own nearest beam, cast against that
-    # primitive alone (where another occludes it, the occluder's own beam is nearer still).
-    ranges = _own_hits(world, sx, sy, world_angle)
-    ranges = torch.where(torch.isfinite(near.distance).unsqueeze(-1), ranges, torch.inf)
-    if noisy:  # one scan: every beam once, with its own noise and dropout (beams no candidate cast: inf)
-        full = torch.full((x.shape[0], b), torch.inf, dtype=x.dtype, device=x.device)
-        full = full.scatter_reduce(-1, idx.flatten(1), ranges.flatten(1), reduce="amin")
-        scan = LaserScan(_corrupt(full, config, generator), angle_min, inc, 0.0, config.scan_range)
-        return perceive_scan(scan, config.field_of_view_deg, config.sensor_range, *mount)
-    ranges = torch.where(ranges <= config.scan_range, ranges, torch.nan).flatten(1)
-    return perceive_returns(ranges, beam.flatten(1), config.field_of_view_deg, config.sensor_range, *mount)
+
+    def cast(j: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Ranges, beam angles (sensor frame) and validity ``(R, j, W)`` of the j nearest primitives' beams."""
+        dist, k = near.distance.topk(j, dim=-1, largest=False)  # (R, j)
+        bearing = near.bearing.gather(-1, k) + (mid - yaw)  # in the sensor's frame
+        idx = torch.floor((bearing - angle_min) / inc).long().unsqueeze(-1) + offsets  # (R, j, W)
+        ok = torch.isfinite(dist).unsqueeze(-1).expand_as(idx)
+        idx = torch.remainder(idx, b) if full else idx
+        ok = ok & (idx >= 0) & (idx < b)
+        beam = angle_min + idx.to(x.dtype) * inc
+        ranges = torch.where(ok, _own_hits(world, k, x, y, st[:, None, None] + beam), torch.inf)
+        return ranges, beam, ok, idx, dist
+
+    j = min(CANDIDATES, n_prim)
+    ranges, beam, ok, idx, dist = cast(j)
+    if not noisy:
+
+        def perceive(ranges: torch.Tensor, beam: torch.Tensor) -> Perception:
+            ranges = torch.where(ranges <= config.scan_range, ranges, torch.nan).flatten(1)
+            return perceive_returns(ranges, beam.flatten(1), config.field_of_view_deg, config.sensor_range, *mount)
+
+        p = perceive(ranges, beam)
+        # Exact: a primitive beyond the j nearest can only give a nearer return in view if its nearest point is
+        # nearer than the one perceived; where one is, every primitive is cast (rare: beams are 1 deg apart).
+        if j < n_prim and bool((near.distance.topk(j + 1, dim=-1, largest=False).values[:, j] < p.d_obs).any()):
+            ranges, beam, *_ = cast(n_prim)
+            p = perceive(ranges, beam)
+        return p
+    # One scan: a beam cast for two primitives is one beam (the nearer hit), with one noise draw and dropout.
+    flat_idx, flat_r = idx.flatten(1), torch.where(ok, ranges, torch.inf).flatten(1)  # (R, C)
+    order = flat_idx.masked_fill(~ok.flatten(1), b).argsort(dim=-1)
+    si, sr = flat_idx.gather(-1, order), flat_r.gather(-1, order)
+    first = torch.ones_like(si, dtype=torch.bool)
+    first[:, 1:] = si[:, 1:] != si[:, :-1]
+    group = first.long().cumsum(-1) - 1  # the slot of each beam's first occurrence
+    merged = torch.full_like(sr, torch.inf).scatter_reduce(-1, group, sr, reduce="amin")
+    merged = torch.where(first, merged.gather(-1, group), torch.nan)  # duplicates dropped
+    merged = _corrupt(merged, config, generator)
+    valid = first & ok.flatten(1).gather(-1, order) & torch.isfinite(merged) & (merged >= 0)
+    angles = angle_min + si.to(x.dtype) * inc
+    return perceive_returns(torch.where(valid, merged, torch.nan), angles, config.field_of_view_deg,
+                            config.sensor_range, *mount)  # fmt: skip

@@ -104,16 +104,23 @@ def nearest_in_wedge(
     dist, bearing = torch.cat(parts_d, dim=-1), torch.cat(parts_b, dim=-1)  # (R, K)
     if half_fov < math.pi:
         inside = bearing.abs() <= half_fov
-        edges = torch.stack([theta + half_fov, theta - half_fov], dim=-1)  # (R, 2): left edge, right edge
-        hits = []
-        if d.shape[-2]:
-            hits.append(disc_hits(d, x, y, edges))  # (R, 2, Kd)
-        if obstacles.has_segments:
-            hits.append(segment_hits(obstacles.segments, x, y, edges))  # (R, 2, Ks)
-        h = torch.cat(hits, dim=-1)  # (R, 2, K)
-        left = h[:, 0] <= h[:, 1]
-        edge_d = torch.minimum(h[:, 0], h[:, 1])
-        edge_b = torch.where(left, half_fov, -half_fov).to(dist.dtype)
+        # Only primitives whose own nearest point is outside the wedge (and within range: the nearest point in
+        # the wedge is no nearer) need the edge rays; they are gathered, usually a small share.
+        rows, ks = torch.nonzero(~inside & mask & (dist <= max_range), as_tuple=True)
+        edge_d = torch.full_like(dist, torch.inf)
+        edge_b = torch.zeros_like(bearing)
+        if rows.numel():
+            edges = torch.stack([theta[rows] + half_fov, theta[rows] - half_fov], dim=-1)  # (M, 2): left, right
+            h = torch.full_like(edges, torch.inf)
+            kd = d.shape[-2]
+            if kd:
+                disc = d[rows, ks.clamp(max=kd - 1)].unsqueeze(-2)  # (M, 1, 3)
+                h = torch.where((ks < kd).unsqueeze(-1), disc_hits(disc, x[rows], y[rows], edges).squeeze(-1), h)
+            if obstacles.has_segments:
+                seg = obstacles.segments[rows, (ks - kd).clamp_min(0)].unsqueeze(-2)  # (M, 1, 4)
+                h = torch.where((ks >= kd).unsqueeze(-1), segment_hits(seg, x[rows], y[rows], edges).squeeze(-1), h)
+            edge_d[rows, ks] = h.min(dim=-1).values
+            edge_b[rows, ks] = torch.where(h[:, 0] <= h[:, 1], half_fov, -half_fov).to(dist.dtype)
         dist = torch.where(inside, dist, edge_d)
         bearing = torch.where(inside, bearing, edge_b)
     dist = torch.where(mask & (dist <= max_range), dist, torch.inf)
