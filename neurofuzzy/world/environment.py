@@ -167,6 +167,8 @@ class ObstacleAvoidanceEnv(gym.Env):
                 best_d, best_t, seen_any = d, t, True
         if not seen_any:
             best_d, best_t = near_d, near_t
+        if c.perception == "scan":  # the simulated range sensor (the vector env gets it from perceive_scene)
+            best_t, best_d, seen_any = _scan_view(self.obstacles, self.x, self.y, self.theta, c)
         return best_t, best_d, seen_any, clearance
 
     def _observe(self) -> np.ndarray:
@@ -405,3 +407,14 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
             obs, last = self._observe(self._scene())
         self._last = last
         return obs, reward.numpy(), terminated.numpy(), truncated.numpy(), infos
+
+
+def _scan_view(obstacles: list, x: float, y: float, theta: float, config: RobotConfig) -> tuple[float, float, bool]:
+    """(theta_obs deg, d_obs units, seen) of one robot through the simulated range sensor, among its discs."""
+    from neurofuzzy.world.obstacles import Obstacles
+    from neurofuzzy.world.range_sensor import perceive_by_scan
+
+    discs = torch.tensor([list(o) for o in obstacles], dtype=torch.float64).reshape(1, -1, 3)
+    one = torch.tensor([x], dtype=torch.float64), torch.tensor([y], dtype=torch.float64)
+    p = perceive_by_scan(Obstacles.from_discs(discs), *one, torch.tensor([theta], dtype=torch.float64), config)
+    return float(p.theta_obs[0]), float(p.d_obs[0]), bool(p.seen[0])
