@@ -99,7 +99,7 @@ def main() -> None:
     if a.baseline:
         times["today's code, geometry, 8 discs"] = []
     for suite, cfg in runs.values():
-        rate(suite.select(slice(0, 100)), cfg)  # warm-up
+        rate(suite, replace(cfg, max_steps=1))  # warm-up (and the shapes parsed once: a suite's one-time cost)
     for _ in range(a.repeats):
         for name, (suite, cfg) in runs.items():
             times[name].append(rate(suite, cfg))

@@ -50,7 +50,7 @@ def _segments(geom, next_id: list[int]) -> list[Segment]:  # noqa: ANN001 - a sh
     return [s for part in geom.geoms for s in _segments(part, next_id)]
 
 
-@lru_cache(maxsize=4096)
+@lru_cache(maxsize=1 << 17)
 def parse_shapes(text: str) -> tuple[Segment, ...]:
     """The segments of one WKT cell (empty text: none). Raises :class:`ValueError` with a one-line reason."""
     text = text.strip()
@@ -75,13 +75,10 @@ def shapes_tensor(
     """``(segments (R, Ks, 4), polygon (R, Ks))`` of R cells, NaN rows (polygon -1) where a row has fewer."""
     rows = [parse_shapes(t) for t in texts]
     ks = max((len(r) for r in rows), default=0)
-    seg = torch.full((len(rows), ks, 4), math.nan, dtype=torch.float64)
-    pid = torch.full((len(rows), ks), -1, dtype=torch.long)
-    for i, r in enumerate(rows):
-        if r:
-            seg[i, : len(r)] = torch.tensor([s[:4] for s in r], dtype=torch.float64)
-            pid[i, : len(r)] = torch.tensor([s[4] for s in r], dtype=torch.long)
-    return seg.to(device=device, dtype=dtype), pid.to(device)
+    pad = (math.nan, math.nan, math.nan, math.nan, -1)
+    flat = [v for r in rows for seg in (*r, *(pad,) * (ks - len(r))) for v in seg]
+    table = torch.tensor(flat, dtype=torch.float64).view(len(rows), ks, 5)
+    return table[..., :4].to(device=device, dtype=dtype), table[..., 4].long().to(device)
 
 
 def to_wkt(geometry) -> str:  # noqa: ANN001 - a shapely geometry
