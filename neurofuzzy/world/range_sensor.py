@@ -12,14 +12,15 @@ of ``scan_noise_std``; a share ``scan_dropout`` of beams, drawn per beam and ste
 
 **Perception** is :func:`neurofuzzy.world.laser_scan.perceive_returns`: the nearest valid return in view, moved
 into the reference point's frame. :func:`perceive_by_scan` gets it without casting every beam: each primitive's
-nearest surface point within the sensor's wedge is found analytically
-(:func:`neurofuzzy.world.rays.nearest_in_wedge`), and only the beams next to those points are cast (against
-every obstacle, so occlusion counts). Without noise and dropouts this is exact for a sensor at the reference
-point: a convex primitive's range along the beams has one minimum, next to its nearest point, so the nearest
-return of the whole scan is on one of these beams. With noise or dropouts, :data:`NOISY_WINDOW` more beams on
-each side are cast (a beam farther off wins only if its noise exceeds its extra range); with a mount away from
-the reference point the beams are chosen from the sensor's view, so the nearest return *from the reference
-point* may lie a beam or two off them.
+nearest surface point within the sensor's wedge (cut to the field of view) is found analytically
+(:func:`neurofuzzy.world.rays.nearest_in_wedge`), and only the 4 beams around it, for the :data:`CANDIDATES`
+nearest primitives, are cast, each against its own primitive. Without noise and dropouts this is exact: a convex
+primitive's range along the beams has one minimum, next to its nearest point, and where another primitive
+occludes it that one's own nearest beam is nearer still; where a further primitive's nearest point is nearer than
+the return found, every primitive's beams are cast. With noise or dropouts :data:`NOISY_WINDOW` more beams each
+side are cast, every beam once with its own noise (a beam farther off wins only if its noise exceeds its extra
+range: an approximation of the whole noisy scan). A sensor mounted away from the reference point casts every
+beam (exact, slower).
 """
 
 from __future__ import annotations

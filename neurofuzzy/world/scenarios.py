@@ -6,7 +6,7 @@ Angles in radians, REP 103 (x forward, y left, counter-clockwise positive):
 ================  =======  ==================================================
 column            unit     meaning
 ================  =======  ==================================================
-``start_x``       units    start position of the front-wheel reference point
+``start_x``       units    start position of the reference point (rear axle)
 ``start_y``       units
 ``start_theta``   rad      start heading
 ``goal_x``        units    target position

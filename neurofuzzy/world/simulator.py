@@ -1,17 +1,21 @@
-"""Batched closed-loop simulation of the paper's car-like robot (eq. 1) among circular obstacles.
+"""Batched closed-loop simulation of the paper's car-like robot (eq. 1) among obstacles of any shape.
 
 R robots step together as ``(R,)`` tensors, each with its own start, target and obstacles (a
 :class:`~neurofuzzy.world.scenarios.Scenarios`); one robot is R = 1. Each robot has its own number of obstacles,
 held as a padded ``(R, K)`` batch with a mask (:class:`~neurofuzzy.world.scene.Scene`). The controller sees the
 nearest obstacle surface in view; ``d_obs`` in the termination table is the distance to the **nearest** surface
-of all (seen or not). Device and dtype follow the scenarios.
+of all (seen or not). Scenarios with shapes (WKT polygons, walls) run on
+:class:`~neurofuzzy.world.obstacles.Obstacles`; ``config.perception == "scan"`` perceives through the simulated
+range sensor (:mod:`neurofuzzy.world.range_sensor`), ``config.length > 0`` makes the body a rectangle
+(:mod:`neurofuzzy.world.body`). Collision is swept: the step's chord (or the body's sweep) is checked too, so no
+wall is crossed between two steps. Device and dtype follow the scenarios.
 
 **State** (per robot, world frame REP 103: x forward, y left, angles counter-clockwise positive)
 
 =========  =====  ======================================================
 name       unit   meaning
 =========  =====  ======================================================
-``x``      units  position of the front-wheel reference point
+``x``      units  position of the reference point (the rear axle: eq. 1)
 ``y``      units
 ``theta``  rad    heading, kept wrapped into [-pi, pi)
 =========  =====  ======================================================
