@@ -20,7 +20,8 @@ key                  unit   meaning
 The obstacle radius used for L_opt is ``obstacle_r + config.robot_radius`` (the footprint's configuration-space
 obstacle), capped so that it never covers the start or the goal. Among several obstacles L_opt is the shortest
 path in their tangent graph (:mod:`neurofuzzy.world.tangent_graph`); a scenario with one obstacle keeps the
-tangent–arc–tangent formula, bit for bit.
+tangent–arc–tangent formula, bit for bit. Shapes (polygons, walls) are not yet planned around: L_opt there is
+the discs' (planning among shapes is issue 20's visibility-graph item).
 """
 
 from __future__ import annotations
@@ -54,10 +55,11 @@ def optimal_lengths(scenarios: Scenarios, config: RobotConfig = DEFAULT_CONFIG) 
     s = scenarios
     start = torch.stack([s.start_x, s.start_y], dim=-1)  # (R, 2)
     goal = torch.stack([s.goal_x, s.goal_y], dim=-1)  # (R, 2)
-    centre = torch.stack([s.obstacle_x, s.obstacle_y], dim=-1)  # (R, 2)
+    centre = torch.stack([s.obstacle_x, s.obstacle_y], dim=-1).nan_to_num(0.0)  # (R, 2); no first disc: 0
     d_s = torch.linalg.vector_norm(start - centre, dim=-1)
     d_g = torch.linalg.vector_norm(goal - centre, dim=-1)
-    radius = torch.minimum(s.obstacle_r + config.robot_radius, torch.minimum(d_s, d_g))
+    first_r = s.obstacle_r.nan_to_num(-config.robot_radius)  # a world of shapes without discs: radius 0
+    radius = torch.minimum(first_r + config.robot_radius, torch.minimum(d_s, d_g))
     one = shortest_path_length(start, goal, centre, radius)
     if s.max_obstacles == 1:
         return one

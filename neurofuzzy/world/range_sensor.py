@@ -142,20 +142,25 @@ def perceive_by_scan(
     w = NOISY_WINDOW if noisy else 1
     offsets = torch.arange(-w, w + 2, device=x.device)  # floor - w .. floor + 1 + w
 
-    def cast(j: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Ranges, beam angles (sensor frame) and validity ``(R, j, W)`` of the j nearest primitives' beams."""
-        dist, k = near.distance.topk(j, dim=-1, largest=False)  # (R, j)
-        bearing = near.bearing.gather(-1, k) + (mid - yaw)  # in the sensor's frame
-        idx = torch.floor((bearing - angle_min) / inc).long().unsqueeze(-1) + offsets  # (R, j, W)
+    def cast(j: int, rows: torch.Tensor | None = None) -> tuple[torch.Tensor, ...]:
+        """Ranges, beam angles (sensor frame), validity and beam indices ``(R', j, W)`` of the j nearest
+        primitives' beams, for every robot or for ``rows``."""
+        nd, nb, wd = near.distance, near.bearing, world
+        px, py, ph = x, y, st
+        if rows is not None:
+            nd, nb, wd, px, py, ph = nd[rows], nb[rows], world.select(rows), x[rows], y[rows], st[rows]
+        dist, k = nd.topk(j, dim=-1, largest=False)  # (R', j)
+        bearing = nb.gather(-1, k) + (mid - yaw)  # in the sensor's frame
+        idx = torch.floor((bearing - angle_min) / inc).long().unsqueeze(-1) + offsets  # (R', j, W)
         ok = torch.isfinite(dist).unsqueeze(-1).expand_as(idx)
         idx = torch.remainder(idx, b) if full else idx
         ok = ok & (idx >= 0) & (idx < b)
         beam = angle_min + idx.to(x.dtype) * inc
-        ranges = torch.where(ok, _own_hits(world, k, x, y, st[:, None, None] + beam), torch.inf)
-        return ranges, beam, ok, idx, dist
+        ranges = torch.where(ok, _own_hits(wd, k, px, py, ph[:, None, None] + beam), torch.inf)
+        return ranges, beam, ok, idx
 
     j = min(CANDIDATES, n_prim)
-    ranges, beam, ok, idx, dist = cast(j)
+    ranges, beam, ok, idx = cast(j)
     if not noisy:
 
         def perceive(ranges: torch.Tensor, beam: torch.Tensor) -> Perception:
@@ -163,11 +168,13 @@ def perceive_by_scan(
             return perceive_returns(ranges, beam.flatten(1), config.field_of_view_deg, config.sensor_range, *mount)
 
         p = perceive(ranges, beam)
-        # Exact: a primitive beyond the j nearest can only give a nearer return in view if its nearest point is
-        # nearer than the one perceived; where one is, every primitive is cast (rare: beams are 1 deg apart).
-        if j < n_prim and bool((near.distance.topk(j + 1, dim=-1, largest=False).values[:, j] < p.d_obs).any()):
-            ranges, beam, *_ = cast(n_prim)
-            p = perceive(ranges, beam)
+        if j < n_prim:
+            # Exact: a primitive beyond the j nearest can only give a nearer return in view if its nearest point
+            # is nearer than the one perceived; for those robots (few) every primitive's beams are cast.
+            redo = torch.nonzero(near.distance.topk(j + 1, dim=-1, largest=False).values[:, j] < p.d_obs).flatten()
+            if redo.numel():
+                q = perceive(*cast(n_prim, redo)[:2])
+                p = Perception(*(t.index_copy(0, redo, u) for t, u in zip(p, q, strict=True)))
         return p
     # One scan: a beam cast for two primitives is one beam (the nearer hit), with one noise draw and dropout.
     flat_idx, flat_r = idx.flatten(1), torch.where(ok, ranges, torch.inf).flatten(1)  # (R, C)

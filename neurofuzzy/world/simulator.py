@@ -207,9 +207,9 @@ class BatchRobots:
             self._obstacles = obs.permute(2, 0, 1).contiguous().permute(1, 2, 0)
         else:
             self._obstacles = self._mask = None
-        need = s.needs_world or self.config.perception == "scan"
-        self._world = s.obstacles() if need else None
-        # Collision is swept: the step's chord is checked against every obstacle (:meth:`_check`).
+        # Scenes of discs alone keep the disc fields (the law's and the expert's code of before, also with the
+        # scan, which builds its obstacles from them); ``_swept`` has every obstacle for the swept collision.
+        self._world = s.obstacles() if s.needs_world else None
         self._swept = self._world if self._world is not None else Obstacles.from_discs(*s.padded_obstacles())
         self.generator = torch.Generator(device=s.start_x.device).manual_seed(SCAN_SEED)
         self.x, self.y, self.theta = s.start_x.clone(), s.start_y.clone(), wrap_angle(s.start_theta.clone())
