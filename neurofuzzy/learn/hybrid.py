@@ -25,6 +25,7 @@ from neurofuzzy.fuzzy.consequents import regressors, split_solution
 from neurofuzzy.fuzzy.equations import weighted_loss
 from neurofuzzy.fuzzy.gradients import consequent_parameters, eq17, named_parameter_groups, premise_parameters
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, constrain_
+from neurofuzzy.learn.least_squares import jang_step_factor, solve_ridge
 
 FitMethod = Literal["hybrid", "autograd", "manual"]
 METHODS = ("hybrid", "autograd", "manual")
@@ -37,14 +38,14 @@ def least_squares_consequents(
     y_target: torch.Tensor,
     weights: torch.Tensor | None = None,
     ridge: float = 1e-10,
+    prior: Literal["current", "zero"] = "current",
 ) -> tuple[torch.Tensor, torch.Tensor | None]:
     """Consequents minimising the (weighted) squared error for the layer's current premises.
 
-    Solves min ||S^(1/2) (A theta - y_d)||^2 + lam ||theta - theta_now||^2 over theta = [r; p] with the regressors
-    A = [w, w (x) x] (:func:`neurofuzzy.fuzzy.consequents.regressors`), as one least-squares problem on the
-    stacked system [S^(1/2) A; sqrt(lam) I] (no normal equations, whose condition number is squared), or, with more
-    unknowns than rows, from the (B, B) dual system. lam =
-    ridge x the mean squared column norm of A: a rule no sample fires keeps its current consequent.
+    The regressors A = [w, w (x) x] (:func:`neurofuzzy.fuzzy.consequents.regressors`) go to the one ridge solver,
+    :func:`neurofuzzy.learn.least_squares.solve_ridge` (lam = ridge x trace(A^T S A) / P), pulled towards the
+    current consequents (``prior="current"``: a rule no sample fires keeps its consequent) or towards zero
+    (``"zero"``: a ridge regression, the estimator's ``alpha``).
 
     Shapes: x ``(B, M)``, y_target ``(B, K)``, weights ``(B,)``. Returns ``(singletons (N, K), coefficients
     (N, M, K) or None)``.
@@ -52,25 +53,11 @@ def least_squares_consequents(
     x = layer.prepare_input(x)
     y_target = y_target.to(x).reshape(x.shape[0], layer.n_outputs)
     a = regressors(layer.firing_strengths(x), x, layer.order)  # (B, P)
-    if not bool(a.isfinite().all()):  # LAPACK would fail on them with an internal error
-        raise FloatingPointError("the least-squares regressors (firing strengths) are not finite: the premise is "
-                                 "degenerate")  # fmt: skip
-    if weights is not None:
-        root = weights.to(x).clamp_min(0).sqrt().unsqueeze(1)
-        a, y_target = a * root, y_target * root
-    current = [layer.singletons] + ([layer.coefficients.reshape(-1, layer.n_outputs)] if layer.order else [])
-    theta_now = torch.cat(current)  # (P, K)
-    lam = ridge * float(a.square().sum()) / a.shape[1] + torch.finfo(a.dtype).tiny
-    n_rows, n_cols = a.shape
-    if n_cols <= n_rows:
-        eye = torch.eye(n_cols, dtype=a.dtype, device=a.device)
-        stacked_a = torch.cat([a, math.sqrt(lam) * eye])
-        stacked_y = torch.cat([y_target, math.sqrt(lam) * theta_now])
-        theta = torch.linalg.lstsq(stacked_a, stacked_y).solution
-    else:  # more unknowns than rows: the same minimiser, theta_now + A^T (A A^T + lam I)^-1 r, from a (B, B) system
-        residual = y_target - a @ theta_now
-        gram = a @ a.T + lam * torch.eye(n_rows, dtype=a.dtype, device=a.device)
-        theta = theta_now + a.T @ torch.linalg.solve(gram, residual)
+    theta_now = None
+    if prior == "current":
+        current = [layer.singletons] + ([layer.coefficients.reshape(-1, layer.n_outputs)] if layer.order else [])
+        theta_now = torch.cat(current)  # (P, K)
+    theta = solve_ridge(a, y_target, ridge, theta_now, weights)
     return split_solution(theta, layer.n_rules, layer.n_inputs, layer.order)
 
 
@@ -114,22 +101,16 @@ def make_optimizer(params: list[torch.nn.Parameter], name: str, lr: float) -> to
 
 
 class StepSizeRule:
-    """Jang's heuristic on the epoch errors: scale the optimiser's lr by 1.1 after four decreases in a row, by
-    0.9 after two up-down oscillations; the count restarts after each change."""
+    """Jang's heuristic (:func:`neurofuzzy.learn.least_squares.jang_step_factor`) on the epoch errors, applied to
+    the optimiser's lr; the count restarts after each change."""
 
     def __init__(self, optimizer: torch.optim.Optimizer) -> None:
         self.optimizer, self.errors = optimizer, []
 
     def update(self, error: float) -> None:
         self.errors.append(error)
-        if len(self.errors) < 5:
-            return
-        d = [b - a for a, b in zip(self.errors[-5:-1], self.errors[-4:], strict=True)]
-        if all(v < 0 for v in d):
-            factor = 1.1
-        elif d[0] > 0 > d[1] and d[2] > 0 > d[3]:
-            factor = 0.9
-        else:
+        factor = jang_step_factor(self.errors)
+        if factor is None:
             return
         for group in self.optimizer.param_groups:
             group["lr"] *= factor

@@ -26,6 +26,7 @@ import torch
 
 from neurofuzzy.fuzzy.equations import LearningRates, weighted_loss
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, constrain_, eq17_gradients, parameter_groups
+from neurofuzzy.learn.least_squares import jang_step_factor, solve_ridge
 from neurofuzzy.settings import check_fields, setting
 
 Method = Literal["manual", "autograd", "hybrid"]
@@ -224,17 +225,12 @@ def evaluate_loss(layer: FuzzyLayer, data: TrainingData, chunk: int = 65536) -> 
 def least_squares_singletons(layer: FuzzyLayer, data: TrainingData, ridge: float = 1e-6) -> torch.Tensor:
     """Singletons minimising the weighted squared error for fixed antecedents: ``(N, K)``.
 
-    Solves (Phi^T W Phi + lam I) c = Phi^T W y_d + lam c_now, with lam = ridge * trace(Phi^T W Phi) / N, so a rule
-    that no sample fires keeps its current singleton instead of making the system singular.
+    The one ridge solver (:func:`neurofuzzy.learn.least_squares.solve_ridge`) on the normalised firing strengths,
+    lam = ridge * trace(Phi^T W Phi) / N, pulled towards the current singletons: a rule that no sample fires keeps
+    its singleton instead of making the system singular.
     """
     phi = layer.firing_strengths(data.inputs)  # (S, N)
-    y = data.targets.to(phi)
-    w = torch.ones(len(data), dtype=phi.dtype, device=phi.device) if data.weights is None else data.weights.to(phi)
-    gram = phi.T @ (phi * w.unsqueeze(1))  # (N, N)
-    rhs = phi.T @ (y * w.unsqueeze(1))  # (N, K)
-    lam = ridge * float(gram.diagonal().sum()) / layer.n_rules + torch.finfo(phi.dtype).tiny
-    eye = torch.eye(layer.n_rules, dtype=phi.dtype, device=phi.device)
-    return torch.linalg.solve(gram + lam * eye, rhs + lam * layer.singletons)
+    return solve_ridge(phi, data.targets, ridge, layer.singletons, data.weights)
 
 
 class Trainer:
@@ -346,15 +342,8 @@ class Trainer:
         """Jang's rule on the training loss (manual and hybrid methods only)."""
         st = self.state
         st.losses_since_adaptation.append(train_loss)
-        e = st.losses_since_adaptation
-        if len(e) < 5:
-            return
-        d = [b - a for a, b in zip(e[-5:-1], e[-4:], strict=True)]
-        if all(x < 0 for x in d):
-            factor = 1.1
-        elif d[0] > 0 and d[1] < 0 and d[2] > 0 and d[3] < 0:
-            factor = 0.9
-        else:
+        factor = jang_step_factor(st.losses_since_adaptation)
+        if factor is None:
             return
         st.step_scale *= factor
         for group in self.optimizer.param_groups:
