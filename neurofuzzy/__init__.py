@@ -19,6 +19,7 @@ from neurofuzzy.learn.training import TrainConfig, Trainer, TrainingData
 
 __all__ = [
     "WIDTH_FLOOR",
+    "ANFISClassifier",
     "ANFISRegressor",
     "ControllerFileError",
     "LearningRates",
@@ -38,9 +39,10 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    """``neurofuzzy.ANFISRegressor`` is imported on first use (it imports scikit-learn when that is installed)."""
-    if name == "ANFISRegressor":
-        from neurofuzzy.estimator import ANFISRegressor
+    """``neurofuzzy.ANFISRegressor`` and ``ANFISClassifier`` are imported on first use (they import scikit-learn
+    when that is installed)."""
+    if name in ("ANFISRegressor", "ANFISClassifier"):
+        import neurofuzzy.anfis
 
-        return ANFISRegressor
+        return getattr(neurofuzzy.anfis, name)
     raise AttributeError(f"module 'neurofuzzy' has no attribute {name!r}")

@@ -147,6 +147,8 @@ def fit_layer(
     x_val: torch.Tensor | None = None,
     y_val: torch.Tensor | None = None,
     ridge: float = 1e-10,
+    prior: Literal["current", "zero"] = "current",
+    patience: int | None = None,
     target_scale: torch.Tensor | None = None,
     callback: Callable[[int, FuzzyLayer], None] | None = None,
 ) -> FitResult:
@@ -155,7 +157,9 @@ def fit_layer(
     ``hybrid``: least-squares consequents, then one optimiser step of the premises (eq. 17), every epoch; a last
     least-squares solve after the final step. ``manual`` / ``autograd``: one optimiser step of every parameter per
     epoch, gradients by eq. 17 / autograd. With validation rows the layer keeps the parameters of the epoch with the
-    lowest validation RMSE (MATLAB's checking data), otherwise those of the last epoch. ``target_scale`` ``(K,)``
+    lowest validation RMSE (MATLAB's checking data), otherwise those of the last epoch; with ``patience`` the fit
+    stops after that many epochs without a lower validation RMSE. ``ridge`` and ``prior`` are those of
+    :func:`least_squares_consequents`. ``target_scale`` ``(K,)``
     multiplies the errors in the reported RMSEs (to report them in the raw target's unit). ``callback(epoch,
     layer)`` is called after every epoch's least squares (epoch 0: before any premise step).
 
@@ -172,7 +176,7 @@ def fit_layer(
     for epoch in range(epochs + 1):
         if method == "hybrid":
             try:
-                set_consequents_(layer, *least_squares_consequents(layer, x, y, weights, ridge))
+                set_consequents_(layer, *least_squares_consequents(layer, x, y, weights, ridge, prior))
             except FloatingPointError as error:
                 raise FloatingPointError(f"epoch {epoch}: {error} ({_suspect(method, optimizer, lr)})") from None
         with torch.no_grad():  # one forward for the loss and the RMSE
@@ -192,7 +196,7 @@ def fit_layer(
             result.best_epoch = epoch
         elif "val_rmse" not in record:
             result.best_epoch = epoch  # without validation: the last epoch
-        if epoch == epochs:
+        if epoch == epochs or (patience is not None and "val_rmse" in record and epoch - result.best_epoch >= patience):
             break
         if rule is not None:
             rule.update(loss)
