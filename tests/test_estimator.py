@@ -20,12 +20,12 @@ def data(n=400, seed=0):
 
 def test_fit_returns_self_and_predicts_numpy_from_numpy_or_torch():
     X, y = data()
-    model = ANFISRegressor(n_terms=4, membership="gbell", epochs=30)
+    model = ANFISRegressor(n_terms=4, membership="gbell", epochs=30, validation_fraction=0)
     assert model.fit(X, y) is model
     pred = model.predict(X)
     assert isinstance(pred, np.ndarray) and pred.shape == (400,) and pred.dtype == np.float64
     np.testing.assert_allclose(model.predict(torch.tensor(X)), pred)
-    model_torch = ANFISRegressor(n_terms=4, membership="gbell", epochs=30).fit(torch.tensor(X), torch.tensor(y))
+    model_torch = ANFISRegressor(n_terms=4, membership="gbell", epochs=30, validation_fraction=0).fit(torch.tensor(X), torch.tensor(y))
     np.testing.assert_allclose(model_torch.predict(X), pred, rtol=1e-10)
     assert model.score(X, y) > 0.95
     # the fitted nn.Module reads the raw data and gives the predictions
@@ -52,7 +52,7 @@ def test_manual_and_autograd_give_the_same_fit():
 
 def test_validation_fraction_keeps_the_best_epoch_and_multi_output():
     X, y = data()
-    model = ANFISRegressor(n_terms=3, epochs=20, validation_fraction=0.25, seed=1).fit(X, y)
+    model = ANFISRegressor(n_terms=3, epochs=20, validation_fraction=0.25, random_state=1).fit(X, y)
     val = [h["val_rmse"] for h in model.history_]
     assert model.best_epoch_ == int(np.argmin(val))
     Y = np.column_stack([y, -y / 100])
@@ -104,12 +104,20 @@ def test_cross_val_score():
     assert scores.shape == (3,) and scores.min() > 0.8
 
 
+#: The validation split, the standardisation and the clusters count rows, not weights, so a weight of 2 is not the
+#: same fit as a repeated row (as for scikit-learn's own estimators with early stopping).
+WEIGHTS_NOT_REPEATS = {
+    "check_sample_weight_equivalence_on_dense_data": "the validation split and standardisation count rows"
+}
+
+
 @pytest.mark.slow
 def test_scikit_learn_estimator_checks():
     checks = pytest.importorskip("sklearn.utils.estimator_checks")
     failures = [
         f"{r['check_name']}: {r['exception']!r}"
-        for r in checks.check_estimator(ANFISRegressor(epochs=5), on_fail=None)
+        for r in checks.check_estimator(ANFISRegressor(epochs=5), on_fail=None,
+                                        expected_failed_checks=WEIGHTS_NOT_REPEATS)
         if r["status"] == "failed"
     ]
     assert not failures, "\n".join(failures)

@@ -26,7 +26,7 @@ RULES = ("auto", "grid", *CLUSTERINGS)
 #: rules="auto" keeps the grid up to this many rules (Jang's Mackey-Glass grid has 16) and clusters beyond.
 AUTO_GRID_MAX = 64
 #: Clusters of rules="auto" (FCM) and of "fcm" / "kmeans" when ``n_rules`` is None.
-DEFAULT_CLUSTERS = 5
+DEFAULT_CLUSTERS = 3
 #: Smallest width of a cluster's term, in standard deviations of its input.
 CLUSTER_WIDTH_FLOOR = 0.1
 ALPHA_GRID = (1e-10, 1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 1e-1, 1.0)
@@ -151,7 +151,7 @@ class ANFISBase:
         if not np.isfinite(w).all() or (w < 0).any():
             raise ValueError("sample_weight must be finite and >= 0")
         if not w.sum() > 0:
-            raise ValueError("sample_weight sums to 0: no row to fit")
+            raise ValueError("sample_weight: every weight is zero, no row to fit")
         return w
 
     def _split(self, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -168,16 +168,29 @@ class ANFISBase:
 
     # --- the rule base --------------------------------------------------------------------------------------
 
-    def rule_kind(self, n_inputs: int) -> str:
-        """``"grid"`` or the clustering that ``rules`` means for ``n_inputs`` inputs."""
+    def grid_parameters(self, n_inputs: int, n_outputs: int) -> int:
+        """Parameters of the grid that ``n_terms`` makes (premise + consequents)."""
         counts = term_counts(self.n_terms, n_inputs)
-        if self.rules == "grid" or (self.rules == "auto" and math.prod(counts) <= AUTO_GRID_MAX):
+        per_term = 3 if self.membership == "gbell" else 2
+        premise = per_term * (sum(counts) if self.shared_terms else math.prod(counts) * n_inputs)
+        return premise + math.prod(counts) * n_outputs * (1 + n_inputs * self.order)
+
+    def rule_kind(self, n_inputs: int, n_outputs: int = 1, n_rows: int | None = None) -> str:
+        """``"grid"`` or the clustering that ``rules`` means: ``"auto"`` keeps the grid while it has at most
+        :data:`AUTO_GRID_MAX` rules and (given ``n_rows``) no more parameters than training rows, else FCM."""
+        counts = term_counts(self.n_terms, n_inputs)
+        if self.rules == "grid":
             return "grid"
-        return "fcm" if self.rules == "auto" else self.rules
+        if self.rules == "auto":
+            small = math.prod(counts) <= AUTO_GRID_MAX
+            if small and (n_rows is None or self.grid_parameters(n_inputs, n_outputs) <= n_rows):
+                return "grid"
+            return "fcm"
+        return self.rules
 
     def _build_layer(self, xs: np.ndarray, n_outputs: int) -> FuzzyLayer:
         """The initial layer on standardised rows ``xs`` ``(B, M)``: a grid of n_terms, or one rule per cluster."""
-        kind = self.rule_kind(xs.shape[1])
+        kind = self.rule_kind(xs.shape[1], n_outputs, len(xs))
         tensor = self._tensor
         if kind == "grid":
             lows, highs = xs.min(0).tolist(), xs.max(0).tolist()

@@ -192,4 +192,5 @@ class ANFISClassifier(ANFISBase, ClassifierMixin, BaseEstimator):
 
     def predict(self, X: Any) -> np.ndarray:
         """The most probable class of each row: ``(n_samples,)``, labels of ``classes_``."""
-        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+        proba = self.predict_proba(X)  # checks that the model is fitted before classes_ is read
+        return self.classes_[np.argmax(proba, axis=1)]
