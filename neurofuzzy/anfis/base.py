@@ -84,8 +84,8 @@ def check_scale(X: np.ndarray, y: np.ndarray | None) -> None:
     if y is None:
         return
     with np.errstate(over="ignore", invalid="ignore"):
-        spread = float(np.abs(y - y.mean(0)).max()) if y.size else 0.0
-        ok = math.isfinite(spread) and math.isfinite(spread**2 * max(len(y), 1))
+        spread = np.float64(np.abs(y - y.mean(0)).max()) if y.size else np.float64(0.0)
+        ok = bool(np.isfinite(spread) and np.isfinite(spread * spread * max(len(y), 1)))
     if not ok:
         raise ScaleError(f"y reaches {np.abs(y).max():.3g}: its squared errors overflow float64; divide y by a "
                          f"power of ten")  # fmt: skip
