@@ -41,10 +41,11 @@ def run(task: tuple, epochs: int, optimizer: str, lr: float) -> tuple[ANFISRegre
     X_train, y_train, X_check, y_check, t = task
     model = ANFISRegressor(
         n_terms=2, membership="gbell", order=1, method="hybrid", epochs=epochs, optimizer=optimizer, lr=lr,
-        step_adaptation=optimizer == "jang",
+        step_adaptation=optimizer == "jang", validation_fraction=0.0, alpha=1e-10, patience=None,
     ).fit(X_train, y_train)  # fmt: skip
     p_train, p_check = model.predict(X_train), model.predict(X_check)
-    start = ANFISRegressor(n_terms=2, membership="gbell", order=1, epochs=0).fit(X_train, y_train)
+    start = ANFISRegressor(n_terms=2, membership="gbell", order=1, epochs=0, validation_fraction=0.0,
+                           alpha=1e-10).fit(X_train, y_train)  # fmt: skip
     return model, {
         "epochs": epochs,
         "optimizer": optimizer,

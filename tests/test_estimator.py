@@ -25,7 +25,8 @@ def test_fit_returns_self_and_predicts_numpy_from_numpy_or_torch():
     pred = model.predict(X)
     assert isinstance(pred, np.ndarray) and pred.shape == (400,) and pred.dtype == np.float64
     np.testing.assert_allclose(model.predict(torch.tensor(X)), pred)
-    model_torch = ANFISRegressor(n_terms=4, membership="gbell", epochs=30, validation_fraction=0).fit(torch.tensor(X), torch.tensor(y))
+    model_torch = ANFISRegressor(n_terms=4, membership="gbell", epochs=30, validation_fraction=0)
+    model_torch.fit(torch.tensor(X), torch.tensor(y))
     np.testing.assert_allclose(model_torch.predict(X), pred, rtol=1e-10)
     assert model.score(X, y) > 0.95
     # the fitted nn.Module reads the raw data and gives the predictions
@@ -116,8 +117,9 @@ def test_scikit_learn_estimator_checks():
     checks = pytest.importorskip("sklearn.utils.estimator_checks")
     failures = [
         f"{r['check_name']}: {r['exception']!r}"
-        for r in checks.check_estimator(ANFISRegressor(epochs=5), on_fail=None,
-                                        expected_failed_checks=WEIGHTS_NOT_REPEATS)
+        for r in checks.check_estimator(
+            ANFISRegressor(epochs=5), on_fail=None, expected_failed_checks=WEIGHTS_NOT_REPEATS
+        )
         if r["status"] == "failed"
     ]
     assert not failures, "\n".join(failures)

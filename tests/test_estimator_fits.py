@@ -41,8 +41,11 @@ def test_alpha_shrinks_the_consequents_and_auto_picks_one_of_the_grid():
     assert auto.alpha_ in (1e-10, 1e-8, 1e-6, 1e-4, 1e-3, 1e-2, 1e-1, 1.0)
 
 
-@pytest.mark.parametrize("scale_x, scale_y, match", [(1e200, 1, r"X column \d reaches 1\.\d+e\+200 in magnitude, but the fuzzy layer clips inputs"),
-                                                     (1e7, 1, "X column"), (1, 1e200, "y reaches")])  # fmt: skip
+CLIPPED = r"X column \d reaches 1\.\d+e\+200 in magnitude, but the fuzzy layer clips inputs"
+
+
+@pytest.mark.parametrize("scale_x, scale_y, match", [(1e200, 1, CLIPPED), (1e7, 1, "X column"),
+                                                     (1, 1e200, "y reaches")])  # fmt: skip
 def test_a_scale_the_fit_cannot_hold_is_refused(scale_x, scale_y, match):
     X, y = data(50)
     with pytest.raises(ScaleError, match=match):

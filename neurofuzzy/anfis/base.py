@@ -205,7 +205,9 @@ class ANFISBase:
         else:
             centres, widths = kmeans(xs, n, random_state=self.random_state)
         widths = np.maximum(widths, CLUSTER_WIDTH_FLOOR)
-        universes = [(float(a), float(b) if b > a else float(a) + 1.0) for a, b in zip(xs.min(0), xs.max(0))]
+        universes = [
+            (float(a), float(b) if b > a else float(a) + 1.0) for a, b in zip(xs.min(0), xs.max(0), strict=True)
+        ]
         return cluster_layer(centres, widths, n_outputs, membership=self.membership, order=self.order,
                              width_floor=1e-3, universes=universes, **tensor)  # fmt: skip
 

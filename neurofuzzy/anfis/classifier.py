@@ -15,8 +15,8 @@ from torch.nn import functional
 from neurofuzzy.anfis.base import ANFISBase, check_scale, torch_threads
 from neurofuzzy.anfis.compat import HAVE_SKLEARN, BaseEstimator, ClassifierMixin, check_is_fitted
 from neurofuzzy.fuzzy.consequents import regressors
-from neurofuzzy.fuzzy.grid import to_raw_units_
 from neurofuzzy.fuzzy.gradients import consequent_parameters
+from neurofuzzy.fuzzy.grid import to_raw_units_
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, constrain_
 from neurofuzzy.fuzzy.variables import attach_variables
 from neurofuzzy.learn.hybrid import least_squares_consequents, set_consequents_

@@ -23,9 +23,10 @@ class ANFISRegressor(ANFISBase, RegressorMixin, BaseEstimator):
         n_terms: terms per input of the grid (an int, or one per input); the grid has prod(n_terms) rules.
         membership: ``"gbell"`` (Jang's) or ``"gaussian"``.
         order: 0 (singleton consequents) or 1 (linear consequents, Jang's ANFIS).
-        rules: ``"auto"`` (the grid while it has at most 64 rules and no more parameters than training rows, else FCM clusters), ``"grid"``,
-            ``"subtractive"`` (Chiu; ``radius`` sets the count, ``n_rules`` caps it), ``"fcm"`` or ``"kmeans"``
-            (``n_rules`` clusters, 3 when None; kmeans needs scikit-learn). Cluster rules own their terms.
+        rules: ``"auto"`` (the grid while it has at most 64 rules and no more parameters than training rows,
+            else FCM clusters), ``"grid"``, ``"subtractive"`` (Chiu; ``radius`` sets the count, ``n_rules`` caps
+            it), ``"fcm"`` or ``"kmeans"`` (``n_rules`` clusters, 3 when None; kmeans needs scikit-learn).
+            Cluster rules own their terms.
         n_rules: number of clusters (fcm, kmeans) or the most (subtractive); unused by the grid.
         radius: subtractive clustering's range of influence, a share of each input's range.
         shared_terms: grid rules share each input's terms (``False``: each rule owns copies); clusters: unused.

@@ -21,9 +21,7 @@ def firing_summary(layer: FuzzyLayer, x: torch.Tensor) -> tuple[np.ndarray, np.n
     return w.amax(0).cpu().numpy(), top.cpu().numpy()
 
 
-def rule_table(
-    layer: FuzzyLayer, share: np.ndarray, names: list[str], outputs: list[str]
-) -> list[dict[str, Any]]:
+def rule_table(layer: FuzzyLayer, share: np.ndarray, names: list[str], outputs: list[str]) -> list[dict[str, Any]]:
     """One dict per rule: ``terms`` (per input: centre, width, and slope for gbell, in the data's units),
     ``constant`` (per output) and ``linear`` (per output, per input; order 1), ``share`` (of the training rows on
     which the rule fires most). ``pandas.DataFrame(rules)`` tabulates them."""
