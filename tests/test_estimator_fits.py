@@ -57,7 +57,7 @@ def test_a_scale_the_fit_cannot_hold_is_refused(scale_x, scale_y, match):
 @pytest.mark.parametrize("n_terms, error, match", [
     ([2, 3, 4], ValueError, "n_terms has 3 entries but X has 2 columns"),
     ([2], ValueError, "n_terms has 1 entries but X has 2 columns"),
-    (2.5, TypeError, "n_terms must be an int or a sequence of ints"),
+    (2.5, TypeError, "n_terms must be .auto., an int or a sequence of ints"),
     ([2, 2.5], TypeError, "n_terms must be an int or a sequence of ints"),
     (0, ValueError, "n_terms must be >= 1"),
 ])  # fmt: skip

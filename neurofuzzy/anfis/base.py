@@ -40,8 +40,19 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, numbers.Integral) and not isinstance(v, bool)
 
 
+def auto_terms(n_inputs: int) -> int:
+    """``n_terms="auto"``: the most terms per input, at most 6, whose grid has at most 36 rules, and at least 2
+    (6 x 6 for two inputs, 3 for three, 2 from four on: Jang's 16-rule Mackey-Glass grid)."""
+    t = 6
+    while t > 2 and t**n_inputs > 36:
+        t -= 1
+    return t
+
+
 def term_counts(n_terms: Any, n_inputs: int) -> list[int]:
     """``n_terms`` as one count per input; TypeError for a non-integer, ValueError for a wrong length or < 1."""
+    if isinstance(n_terms, str) and n_terms == "auto":
+        return [auto_terms(n_inputs)] * n_inputs
     if _is_int(n_terms):
         counts = [int(n_terms)] * n_inputs
     elif isinstance(n_terms, Sequence | np.ndarray) and not isinstance(n_terms, str):
@@ -52,7 +63,7 @@ def term_counts(n_terms: Any, n_inputs: int) -> list[int]:
             raise ValueError(f"n_terms has {len(counts)} entries but X has {n_inputs} columns: give one int, or "
                              f"one count per column")  # fmt: skip
     else:
-        raise TypeError(f"n_terms must be an int or a sequence of ints (one per column), got {n_terms!r}")
+        raise TypeError(f"n_terms must be 'auto', an int or a sequence of ints (one per column), got {n_terms!r}")
     if min(counts) < 1:
         raise ValueError(f"n_terms must be >= 1 for every input, got {n_terms!r}")
     return counts

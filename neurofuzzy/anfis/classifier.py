@@ -44,7 +44,7 @@ class ANFISClassifier(ANFISBase, ClassifierMixin, BaseEstimator):
 
     def __init__(
         self,
-        n_terms: int | Sequence[int] = 2,
+        n_terms: int | Sequence[int] | str = "auto",
         membership: str = "gaussian",
         order: int = 1,
         rules: str = "auto",

@@ -20,7 +20,8 @@ class ANFISRegressor(ANFISBase, RegressorMixin, BaseEstimator):
     """Takagi–Sugeno fuzzy regressor (ANFIS with ``order=1``) whose defaults need no tuning.
 
     Args:
-        n_terms: terms per input of the grid (an int, or one per input); the grid has prod(n_terms) rules.
+        n_terms: terms per input of the grid (an int, or one per input; ``"auto"``: 6 for one or two inputs, 3 for
+            three, 2 from four on); the grid has prod(n_terms) rules.
         membership: ``"gbell"`` (Jang's) or ``"gaussian"``.
         order: 0 (singleton consequents) or 1 (linear consequents, Jang's ANFIS).
         rules: ``"auto"`` (the grid while it has at most 64 rules and no more parameters than training rows,
@@ -57,7 +58,7 @@ class ANFISRegressor(ANFISBase, RegressorMixin, BaseEstimator):
 
     def __init__(
         self,
-        n_terms: int | Sequence[int] = 2,
+        n_terms: int | Sequence[int] | str = "auto",
         membership: str = "gbell",
         order: int = 1,
         rules: str = "auto",
