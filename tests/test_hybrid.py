@@ -142,3 +142,28 @@ def test_hybrid_callback_sees_least_squares_consequents_for_the_stepped_premise(
     fit_layer(layer, x, y, method="hybrid", optimizer="Adam", lr=0.1, epochs=5, ridge=0.0, callback=check)
     assert seen == [0, 1, 2, 3, 4, 5]
     assert (layer.term_centres.detach() - start).abs().max() > 0.05  # the premise did move between solves
+
+
+def test_one_ridge_definition_for_the_robot_trainer_and_hybrid():
+    """Both trainers' least squares solve (A^T S A + lam I) theta = A^T S y + lam theta_0 with lam = ridge x
+    trace(A^T S A) / P (checked against numpy's normal equations), the robot trainer towards its singletons."""
+    from neurofuzzy.fuzzy.controller_file import paper_controller
+    from neurofuzzy.learn.training import TrainingData, least_squares_singletons
+
+    layer = paper_controller(dtype=torch.float64)
+    g = np.random.default_rng(5)
+    x = np.column_stack([g.uniform(-90, 90, 300), g.uniform(0, 10, 300)])
+    y, s = g.normal(size=(300, 1)) * 20, g.uniform(0.5, 2.0, 300)
+    ridge = 0.05
+    a = layer.firing_strengths(torch.tensor(x)).detach().numpy()
+    gram = a.T @ (a * s[:, None])
+    lam = ridge * np.trace(gram) / a.shape[1]
+    theta_0 = layer.singletons.detach().numpy()
+    expected = np.linalg.solve(gram + lam * np.eye(a.shape[1]), a.T @ (y * s[:, None]) + lam * theta_0)
+    data = TrainingData(torch.tensor(x), torch.tensor(y), torch.tensor(s))
+    np.testing.assert_allclose(least_squares_singletons(layer, data, ridge).numpy(), expected, rtol=1e-9, atol=1e-9)
+    r, _ = least_squares_consequents(layer, data.inputs, data.targets, data.weights, ridge)
+    np.testing.assert_allclose(r.numpy(), expected, rtol=1e-9, atol=1e-9)
+    zero = np.linalg.solve(gram + lam * np.eye(a.shape[1]), a.T @ (y * s[:, None]))
+    r0, _ = least_squares_consequents(layer, data.inputs, data.targets, data.weights, ridge, prior="zero")
+    np.testing.assert_allclose(r0.numpy(), zero, rtol=1e-9, atol=1e-9)
