@@ -73,10 +73,10 @@ def test_a_cluster_layer_has_one_rule_per_cluster_crossing_one_half_at_the_same_
 
 def test_rules_auto_keeps_a_small_grid_and_clusters_beyond():
     g = np.random.default_rng(1)
-    X4 = g.uniform(size=(300, 4))
+    X4 = g.uniform(size=(150, 4))
     small = ANFISRegressor(epochs=2).fit(X4, X4.sum(1))
     assert isinstance(small.layer_, SharedTermLayer) and small.n_rules_ == 16  # Jang's Mackey-Glass grid
-    X10 = g.uniform(size=(300, 10))
+    X10 = g.uniform(size=(150, 10))
     big = ANFISRegressor(epochs=2).fit(X10, X10.sum(1))
     assert isinstance(big.layer_, TSFuzzyLayer) and big.n_rules_ == 3
     assert ANFISRegressor(epochs=1, rules="fcm", n_rules=4).fit(X4, X4.sum(1)).n_rules_ == 4
