@@ -17,6 +17,7 @@ best of the sweep. Threads are pinned with ``--threads`` (torch and the BLAS of 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import os
 import sys
@@ -108,15 +109,24 @@ def rule_count(model: object) -> str:
     return ""
 
 
-def cross_validate(model, X, y, task: str, repeats: int) -> dict[str, float | str]:
+def fresh(model):
+    """An unfitted copy: scikit-learn's clone, or a deep copy for a peer that clone refuses."""
     from sklearn.base import clone
+
+    try:
+        return clone(model)
+    except Exception:  # noqa: BLE001 - xanfis' estimators change their parameters in __init__
+        return copy.deepcopy(model)
+
+
+def cross_validate(model, X, y, task: str, repeats: int) -> dict[str, float | str]:
     from sklearn.model_selection import KFold, StratifiedKFold
 
     scores, times, rules = [], [], ""
     for r in range(repeats):
         split = (KFold if task == "regression" else StratifiedKFold)(5, shuffle=True, random_state=r)
         for train, test in split.split(X, y):
-            m = clone(model)
+            m = fresh(model)
             start = time.perf_counter()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -129,10 +139,8 @@ def cross_validate(model, X, y, task: str, repeats: int) -> dict[str, float | st
 
 
 def mackey_glass(model) -> dict[str, float | str]:
-    from sklearn.base import clone
-
     trn, chk = mackey_glass_files()
-    m = clone(model)
+    m = fresh(model)
     start = time.perf_counter()
     m.fit(trn[:, :4], trn[:, 4])
     fit_s = time.perf_counter() - start
