@@ -59,8 +59,7 @@ def test_a_cluster_layer_exports_to_onnx_fis_fll_and_the_controller_file(tmp_pat
     pytest.importorskip("onnxruntime")
     import onnxruntime
 
-    from neurofuzzy.export.fis import read_fis
-    from neurofuzzy.export.fis import write_layer_fis
+    from neurofuzzy.export.fis import read_fis, write_layer_fis
     from neurofuzzy.export.fll import write_layer_fll
     from neurofuzzy.export.onnx import to_onnx
     from neurofuzzy.fuzzy.controller_file import load_controller, save_controller
