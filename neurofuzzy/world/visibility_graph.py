@@ -12,7 +12,7 @@ r + delta around every disc — and arcs along them: the tangent graph of :mod:`
 A tangent segment is usable when it keeps at least delta from every wall, edge and disc (:data:`TOL` of
 touching allowed) and does not run inside a polygon; an arc when its points do. Each circle's blocked arcs
 (where another obstacle's inflation covers it) are found on :data:`ARC_SAMPLES` points round it and their ends
-refined by bisection to 1e-8 rad; each end becomes a node, so that between two neighbouring nodes a circle is
+refined by bisection to 3e-7 rad; each end becomes a node, so that between two neighbouring nodes a circle is
 wholly free or wholly blocked. Graph nodes are the tangent points (a circle, a lane — counter-clockwise or
 clockwise round it — and an angle); edges are the usable segments and the free arcs from each node to the next
 one in its lane. networkx's Dijkstra gives every node's distance to the goal. A query from any point in free
@@ -20,8 +20,8 @@ space then tries the straight line to the goal and the 2C tangents to the circle
 circle to the next node: all tensors, batched over query points and worlds (device and dtype follow the
 inputs; the graph is built once per world on the CPU).
 
-Exact up to those tolerances: a blocked sliver narrower than a sample spacing (2 pi / 720 rad) is missed, so the
-path may cut into an inflated obstacle by at most ``rho (1 - cos(pi / 720))`` < 1e-5 rho. Checked against
+Exact up to those tolerances: a blocked sliver narrower than a sample spacing (2 pi / 360 rad) is missed, so the
+path may cut into an inflated obstacle by at most ``rho (1 - cos(pi / 360))`` < 4e-5 rho. Checked against
 :class:`~neurofuzzy.world.tangent_graph.TangentGraph` on discs and against a visibility graph on shapely's
 densely sampled inflated boundaries on polygon worlds (tests/test_visibility_graph.py).
 
@@ -53,7 +53,7 @@ TOL = 1e-6
 #: Units: the smallest inflation (corners of the point robot's world become circles of this radius).
 MIN_INFLATION = 1e-4
 #: Points per circle for finding its blocked arcs.
-ARC_SAMPLES = 720
+ARC_SAMPLES = 360
 #: Rad: a node this little behind an arrival still counts as ahead of it.
 EPS_ANGLE = 1e-9
 #: Largest number of (query, circle, lane, obstacle) elements evaluated at once.
@@ -121,7 +121,7 @@ def _blocked_ends(circles: torch.Tensor, world: ShapeWorld, delta: float) -> tup
     ci, mi = change.nonzero(as_tuple=True)
     lo, hi = mi.to(circles.dtype) * step, (mi + 1).to(circles.dtype) * step
     lo_free = free[ci, mi]
-    for _ in range(20):  # bisection: lo keeps the state of sample m
+    for _ in range(16):  # bisection: lo keeps the state of sample m
         mid = (lo + hi) / 2
         q = _on_circle(circles, ci, mid)[None]
         same = _free(q, q, world, delta)[0] == lo_free
