@@ -8,6 +8,7 @@ import torch
 from shapely.geometry import LineString
 
 from neurofuzzy.world.expert import ScriptedExpert
+from neurofuzzy.world.navigation import RobotConfig
 from neurofuzzy.world.scene import Scene
 from neurofuzzy.world.shape_expert import _PLANS, ShapeExpert, drive, expert_heading
 from neurofuzzy.world.shape_geometry import world_from_shapes
@@ -57,7 +58,7 @@ def test_cached_heading_and_closed_loop_drive() -> None:
     world = world_from_shapes([room, room])
     goal = torch.tensor([[75.0, 0.0], [75.0, 0.0]], dtype=F64)
     start = torch.tensor([[25.0, 0.0, 0.5], [25.0, -20.0, 0.0]], dtype=F64)
-    ex = ShapeExpert()
+    ex = ShapeExpert(RobotConfig(dt=0.25))  # coarser steps: a shorter test, the same law
     a = expert_heading(start[:, 0], start[:, 1], start[:, 2], goal, world, ex)
     plan = _PLANS["last"][1]
     b = expert_heading(start[:, 0], start[:, 1], start[:, 2], goal, world, ex)

@@ -31,7 +31,15 @@ def _parts(geoms: Sequence) -> list:
     return out
 
 
-def plot_shapes(
+def plot_shapes(*args, **kwargs) -> Figure:  # noqa: ANN002, ANN003 - those of draw_shapes
+    """A new figure with :func:`draw_shapes` (same arguments, without ``ax``)."""
+    fig = Figure(figsize=(7, 5))
+    draw_shapes(fig.add_subplot(1, 1, 1), *args, **kwargs)
+    return fig
+
+
+def draw_shapes(
+    ax,  # noqa: ANN001 - a matplotlib Axes
     shapes: Sequence,
     discs: Sequence[Sequence[float]] = (),
     start: Sequence[float] | None = None,
@@ -39,8 +47,8 @@ def plot_shapes(
     paths: Mapping[str, np.ndarray | torch.Tensor] | None = None,
     scan: tuple | None = None,
     title: str | None = None,
-) -> Figure:
-    """The world to scale.
+) -> None:
+    """Draw the world to scale on ``ax``.
 
     Args:
         shapes: shapely polygons, multipolygons and lines (walls), any collection of them.
@@ -51,8 +59,6 @@ def plot_shapes(
             (rad) and ranges (units, ``inf`` for no return): returns as rays to their hit points, misses omitted.
         title: the axes' title.
     """
-    fig = Figure(figsize=(7, 5))
-    ax = fig.add_subplot(1, 1, 1)
     first_poly = first_wall = True
     for g in _parts(shapes):
         if g.geom_type == "Polygon":
@@ -91,4 +97,38 @@ def plot_shapes(
     if title:
         ax.set_title(title)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
-    return fig
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Command line: draw worlds of a rooms file side by side with the scripted expert's drives."""
+    import argparse
+
+    from neurofuzzy.views.workspace_plots import save_figure
+    from neurofuzzy.world.rooms import load_rooms
+    from neurofuzzy.world.shape_expert import ShapeExpert, drive
+
+    ap = argparse.ArgumentParser(prog="python -m neurofuzzy.views.shape_plots", description=main.__doc__)
+    ap.add_argument("--scenarios", required=True, help="a rooms CSV (neurofuzzy.world.rooms)")
+    ap.add_argument("--rows", type=int, nargs="+", default=[0, 1], help="which worlds (0-based rows)")
+    ap.add_argument("--out", required=True, help="PNG to write (atomically)")
+    a = ap.parse_args(argv)
+    rooms, world = load_rooms(a.scenarios)
+    if not all(0 <= r < len(rooms) for r in a.rows):
+        ap.exit(2, f"{ap.prog}: error: --rows: expected rows in 0..{len(rooms) - 1}, got {a.rows}\n")
+    rows = torch.tensor(a.rows)
+    picked = [rooms[r] for r in a.rows]
+    goal = torch.tensor([r.goal for r in picked], dtype=torch.float64)
+    start = torch.tensor([r.start for r in picked], dtype=torch.float64)
+    out, poses = drive(ShapeExpert(), start, goal, world.select(rows), record=True)
+    fig = Figure(figsize=(6 * len(picked), 4.5))
+    for i, (r, room) in enumerate(zip(a.rows, picked, strict=True)):
+        path = poses[: int(out.steps[i]) + 1, i].numpy()
+        draw_shapes(fig.add_subplot(1, len(picked), i + 1), room.shapes, room.pillars, room.start, room.goal,
+                    {"expert": path}, title=f"row {r}")  # fmt: skip
+    fig.tight_layout()
+    save_figure(fig, a.out)
+    print(f"wrote {a.out}")
+
+
+if __name__ == "__main__":
+    main()

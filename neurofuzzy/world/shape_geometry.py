@@ -46,6 +46,13 @@ class ShapeWorld(NamedTuple):
         return int(self.polygon.max().item()) + 1 if self.polygon.numel() else 0
 
 
+def world_from_obstacles(obstacles) -> ShapeWorld:  # noqa: ANN001 - any type with the five fields
+    """The adapter from issue 20's batched obstacle type (``discs, disc_mask, segments, segment_mask,
+    polygon``, the same layout) to a :class:`ShapeWorld`, by field name."""
+    return ShapeWorld(obstacles.discs, obstacles.disc_mask, obstacles.segments, obstacles.segment_mask,
+                      obstacles.polygon)  # fmt: skip
+
+
 def _flatten(geoms: Iterable) -> list:
     out = []
     for g in geoms:
