@@ -162,3 +162,21 @@ def test_geometry_matches_shapely() -> None:
     )
     torch.testing.assert_close(got, want.to(F64), rtol=0, atol=1e-9)
     assert int((want == 0).sum()) > 20  # some cross
+
+
+def test_empty_worlds_of_the_obstacles_type() -> None:
+    """Issue 20's Obstacles may have no segments (Ks = 0) or no discs: straight to the goal, or round the disc."""
+    from neurofuzzy.world.shape_geometry import ShapeWorld
+
+    none = ShapeWorld(torch.zeros(2, 0, 3, dtype=F64), torch.zeros(2, 0, dtype=torch.bool),
+                      torch.zeros(2, 0, 4, dtype=F64), torch.zeros(2, 0, dtype=torch.bool),
+                      torch.zeros(2, 0, dtype=torch.long))  # fmt: skip
+    start, goal = torch.zeros(2, 2, dtype=F64), torch.tensor([[3.0, 4.0], [-6.0, 8.0]], dtype=F64)
+    torch.testing.assert_close(shortest_path_lengths(start, goal, none, 1.0), torch.tensor([5.0, 10.0], dtype=F64))
+    disc = none._replace(discs=torch.tensor([[[50.0, 0.0, 10.0]]] * 2, dtype=F64),
+                         disc_mask=torch.ones(2, 1, dtype=torch.bool))  # fmt: skip
+    goal = torch.tensor([[100.0, 0.0]] * 2, dtype=F64)
+    # Tangent, arc, tangent round the disc of radius 10 + 1 centred on the line: 2 sqrt(50^2 - 11^2) + 11 (pi - 2
+    # acos(11 / 50)).
+    want = 2 * math.sqrt(50**2 - 11**2) + 11 * (math.pi - 2 * math.acos(11 / 50))
+    torch.testing.assert_close(shortest_path_lengths(start, goal, disc, 1.0), torch.full((2,), want, dtype=F64))

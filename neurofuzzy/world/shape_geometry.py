@@ -122,6 +122,15 @@ def world_from_shapes(
     return ShapeWorld(*(t.to(device) for t in (disc_t, disc_m, seg_t, seg_m, poly_t)))
 
 
+def _nearest(t: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """``min`` over the last dimension, +inf (index 0) where it is empty (a world type without segments)."""
+    if t.shape[-1]:
+        return t.min(-1)
+    return torch.full(t.shape[:-1], torch.inf, dtype=t.dtype, device=t.device), torch.zeros(
+        t.shape[:-1], dtype=torch.long, device=t.device
+    )
+
+
 def _cross(u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
     return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
 
@@ -177,13 +186,13 @@ def segment_clearance(a: torch.Tensor, b: torch.Tensor, world: ShapeWorld) -> to
     d_seg = segment_distance(a.unsqueeze(-2), b.unsqueeze(-2), seg[..., :2], seg[..., 2:])  # (S, ..., Ks)
     m = world.segment_mask.reshape(S, *([1] * extra), -1)
     inf = torch.full_like(d_seg, torch.inf)
-    best = torch.where(m, d_seg, inf).min(-1).values if d_seg.shape[-1] else inf.sum(-1)
+    best = _nearest(torch.where(m, d_seg, inf))[0]
     disc = world.discs.reshape(S, *([1] * extra), *world.discs.shape[1:])  # (S, 1.., Kd, 3)
     d_c, _ = point_segment_distance(disc[..., :2], a.unsqueeze(-2), b.unsqueeze(-2))  # (S, ..., Kd)
     d_disc = torch.where(
         world.disc_mask.reshape(S, *([1] * extra), -1), d_c - disc[..., 2], torch.full_like(d_c, torch.inf)
     )
-    return torch.minimum(best, d_disc.min(-1).values)
+    return torch.minimum(best, _nearest(d_disc)[0])
 
 
 def point_clearance(p: torch.Tensor, world: ShapeWorld) -> torch.Tensor:
@@ -196,7 +205,7 @@ def point_clearance(p: torch.Tensor, world: ShapeWorld) -> torch.Tensor:
     disc = world.discs.reshape(S, *([1] * extra), *world.discs.shape[1:])
     d_c = torch.linalg.vector_norm(p.unsqueeze(-2) - disc[..., :2], dim=-1) - disc[..., 2]
     d_c = torch.where(world.disc_mask.reshape(S, *([1] * extra), -1), d_c, torch.inf)
-    return torch.minimum(d_seg.min(-1).values, d_c.min(-1).values)
+    return torch.minimum(_nearest(d_seg)[0], _nearest(d_c)[0])
 
 
 class Nearest(NamedTuple):
@@ -219,12 +228,12 @@ def nearest_surface(p: torch.Tensor, world: ShapeWorld) -> Nearest:
     q_d = c + rad.unsqueeze(-1) * unit
     d_d = torch.where(world.disc_mask, dist_c - rad, torch.full_like(dist_c, torch.inf))
     in_poly = inside_polygons(p, world)
-    s_best, s_i = d_s.min(-1) if d_s.shape[-1] else (d_s.sum(-1) + torch.inf, None)
+    s_best, s_i = _nearest(d_s)
     s_signed = torch.where(in_poly, -s_best, s_best)
-    d_best, d_i = d_d.min(-1)
+    d_best, d_i = _nearest(d_d)
     use_disc = d_best < s_signed
-    q_seg = q_s.gather(1, s_i[:, None, None].expand(-1, 1, 2)).squeeze(1) if s_i is not None else p
-    q_disc = q_d.gather(1, d_i[:, None, None].expand(-1, 1, 2)).squeeze(1)
+    q_seg = q_s.gather(1, s_i[:, None, None].expand(-1, 1, 2)).squeeze(1) if q_s.shape[1] else p
+    q_disc = q_d.gather(1, d_i[:, None, None].expand(-1, 1, 2)).squeeze(1) if q_d.shape[1] else p
     clearance = torch.minimum(d_best, s_signed)
     point = torch.where(use_disc[:, None], q_disc, q_seg)
     return Nearest(clearance, point, in_poly | (d_best < 0))

@@ -298,11 +298,11 @@ class VisibilityGraph:
         on = circ[:, :, None, 2] * gap + val.gather(-1, nxt.unsqueeze(-1)).squeeze(-1)
         on = torch.where(self.free_into[rows].gather(-1, nxt.unsqueeze(-1)).squeeze(-1), on, torch.inf)
         total = torch.where(ok, length + on, torch.full_like(length, torch.inf)).reshape(S, 2 * C)
-        best, idx = total.min(-1)
+        best, idx = total.min(-1) if C else (torch.full_like(p[:, 0], torch.inf), torch.zeros_like(rows))
         direct = segment_clearance(p[:, None], goal[:, None], world)[:, 0] >= delta - TOL
         to_goal = goal - p
         straight = torch.linalg.vector_norm(to_goal, dim=-1)
-        first = direction.reshape(S, 2 * C).gather(1, idx[:, None]).squeeze(1)
+        first = direction.reshape(S, 2 * C).gather(1, idx[:, None]).squeeze(1) if C else zero
         return ShapePlan(
             length=torch.where(direct, straight, best),
             direction=torch.where(direct, torch.atan2(to_goal[:, 1], to_goal[:, 0]), first),
