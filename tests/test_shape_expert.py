@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 from shapely.geometry import LineString
 
@@ -53,6 +54,7 @@ def test_matches_the_disc_expert_on_discs() -> None:
     torch.testing.assert_close(torch.sin(got), torch.sin(want), rtol=0, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_cached_heading_and_closed_loop_drive() -> None:
     room = [*WALL, LineString([(15, -30), (85, -30), (85, 30), (15, 30), (15, -30)])]
     world = world_from_shapes([room, room])
