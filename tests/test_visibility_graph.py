@@ -93,7 +93,7 @@ def test_matches_brute_force_on_polygon_worlds(delta: float) -> None:
     want = torch.tensor([brute_force((0, 0), (100, 0), w, [], delta) for w in worlds], dtype=F64)
     assert bool((want > 100.5).sum() >= 4)  # the worlds make real detours
     rel = (got / want - 1).abs()
-    assert float(rel.max()) < 1e-3, rel  # the target is 0.5 %; seen ~2e-7 (delta 2), ~3e-6 (delta 0)
+    assert float(rel.max()) < 1e-3, rel  # the target is 0.5 %; seen 2e-6 with 192 points per circle
 
 
 def test_walled_off_goal_has_no_path() -> None:
