@@ -12,6 +12,7 @@ from shapely import wkt
 from shapely.geometry import LineString, Point
 
 from neurofuzzy.views.shape_plots import plot_shapes
+from neurofuzzy.world.navigation import RobotConfig
 from neurofuzzy.world.rooms import BODY_RADIUS, RoomParams, _draw, generate_rooms, load_rooms, save_rooms
 from neurofuzzy.world.scenarios import SCENARIO_DIR, load_scenarios
 from neurofuzzy.world.visibility_graph import VisibilityGraph
@@ -92,8 +93,9 @@ def test_save_and_load_round_trip(tmp_path) -> None:  # noqa: ANN001
 
 @pytest.mark.slow
 def test_generate_rooms_is_reproducible() -> None:
-    a = generate_rooms(1, seed=5)
-    b = generate_rooms(1, seed=5)
+    fast = RobotConfig(dt=0.5, max_steps=600)  # coarser steps: the same checks in a fifth of the time
+    a = generate_rooms(1, seed=5, config=fast)
+    b = generate_rooms(1, seed=5, config=fast)
     assert wkt.dumps(a[0].shapes[-1]) == wkt.dumps(b[0].shapes[-1]) and a[0].start == b[0].start
 
 
