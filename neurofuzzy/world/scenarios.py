@@ -6,7 +6,7 @@ Angles in radians, REP 103 (x forward, y left, counter-clockwise positive):
 ================  =======  ==================================================
 column            unit     meaning
 ================  =======  ==================================================
-``start_x``       units    start position of the front-wheel reference point
+``start_x``       units    start position of the reference point (rear axle)
 ``start_y``       units
 ``start_theta``   rad      start heading
 ``goal_x``        units    target position
@@ -15,11 +15,18 @@ column            unit     meaning
 ``obstacle_y``    units
 ``obstacle_r``    units    obstacle radius, > 0
 ``id``            text     optional name; default ``row<N>`` (N from 1)
+``obstacles``     WKT      optional: obstacles of any shape (:mod:`neurofuzzy.world.shapes`)
 ================  =======  ==================================================
 
 Several obstacles: the k-th obstacle (k = 2, 3, ...) adds the group ``obstacle<k>_x, obstacle<k>_y,
 obstacle<k>_r``, its three cells left empty where a scenario has fewer. A file without such groups is the
 one-obstacle case and loads as before.
+
+**Shapes.** An optional ``obstacles`` column holds one WKT geometry per row (``POLYGON``, ``MULTIPOLYGON``,
+``LINESTRING``, ``MULTILINESTRING``, a ``GEOMETRYCOLLECTION`` of them; units, world frame), e.g.
+``POLYGON ((40 -5, 60 -5, 60 5, 40 5, 40 -5))`` or ``LINESTRING (0 10, 100 10)`` for a wall; an empty cell is
+none. In a row with shapes the first disc's three cells may be left empty (a world without discs). A file
+without the column loads as before.
 
 The shipped suites in ``data/scenarios/`` are made by this module's command line::
 
@@ -34,7 +41,6 @@ The shipped suites in ``data/scenarios/`` are made by this module's command line
 
 from __future__ import annotations
 
-import argparse
 import csv
 import math
 import os
@@ -47,7 +53,8 @@ import torch
 
 from neurofuzzy.atomic import atomic_path
 from neurofuzzy.shipped import shipped_path
-from neurofuzzy.world.navigation import wrap_angle
+from neurofuzzy.world.obstacles import Obstacles, clearance, segments_from_padded
+from neurofuzzy.world.shapes import parse_shapes, shapes_tensor
 from neurofuzzy.world.table_files import MAGNITUDE_LIMIT, MAGNITUDE_TEXT, delimiter_problem, not_a_regular_file
 
 #: The numeric columns of a scenario file, in order.
@@ -62,6 +69,8 @@ CLUTTERED_TRAIN_PATH = SCENARIO_DIR / "cluttered-train.csv"
 CLUTTERED_VALIDATION_PATH = SCENARIO_DIR / "cluttered-validation.csv"
 CLUTTERED_TEST_PATH = SCENARIO_DIR / "cluttered-test.csv"
 
+#: The optional column of WKT shapes.
+SHAPES_COLUMN = "obstacles"
 #: ``obstacle<k>_x`` etc. for k >= 2.
 _GROUP = re.compile(r"^obstacle(\d+)_(x|y|r)$")
 #: A start heading in radians lies within +-2 pi (a little slack); one in degrees is beyond it but near 0.
@@ -106,6 +115,7 @@ class Scenarios:
     obstacle_r: torch.Tensor
     ids: list[str]
     extra_obstacles: torch.Tensor | None = None
+    shapes: list[str] | None = None
 
     def __post_init__(self) -> None:
         n = len(self.ids)
@@ -119,6 +129,26 @@ class Scenarios:
                 raise ValueError(f"Scenarios.extra_obstacles: expected shape ({n}, K-1, 3), got {tuple(e.shape)}")
             if e.shape[1] == 0:
                 self.extra_obstacles = None
+        if self.shapes is not None:
+            if len(self.shapes) != n:
+                raise ValueError(f"Scenarios.shapes: expected {n} WKT cells, got {len(self.shapes)}")
+            if not any(t.strip() for t in self.shapes):
+                self.shapes = None
+
+    @property
+    def needs_world(self) -> bool:
+        """True when a scenario has a shape or no first disc: the simulator then uses :meth:`obstacles`."""
+        return self.shapes is not None or bool(torch.isnan(self.obstacle_r).any())
+
+    def obstacles(self) -> Obstacles:
+        """Every obstacle as one :class:`~neurofuzzy.world.obstacles.Obstacles` (device and dtype of the
+        scenarios): the discs (an empty first disc masked) and the shapes' segments."""
+        discs, mask = self.padded_obstacles()
+        world = Obstacles.from_discs(discs, mask)
+        if self.shapes is None:
+            return world
+        seg, pid = shapes_tensor(self.shapes, dtype=self.start_x.dtype, device=self.start_x.device)
+        return world.with_segments(*segments_from_padded(seg, pid))
 
     @property
     def max_obstacles(self) -> int:
@@ -160,11 +190,15 @@ class Scenarios:
             picked = idx.tolist()
         pos = torch.tensor(picked, dtype=torch.long, device=self.start_x.device)
         extra = self._extra(lambda e: _trim(e[pos.to(e.device)]))
+        if self.shapes is not None:
+            extra["shapes"] = [self.shapes[i] for i in picked]
         return Scenarios(**{k: v[pos] for k, v in self.tensors().items()}, ids=[self.ids[i] for i in picked], **extra)
 
     def to(self, device: torch.device | str | None = None, dtype: torch.dtype | None = None) -> Scenarios:
         """A copy on ``device`` with floating ``dtype`` (None keeps the current one)."""
         extra = self._extra(lambda e: e.to(device=device, dtype=dtype))
+        if self.shapes is not None:
+            extra["shapes"] = list(self.shapes)
         return Scenarios(
             **{k: v.to(device=device, dtype=dtype) for k, v in self.tensors().items()}, ids=list(self.ids), **extra
         )
@@ -183,6 +217,8 @@ class Scenarios:
                 pad = e.new_full((len(p), k - 1 - e.shape[1], 3), math.nan)
                 rows.append(torch.cat([e, pad], dim=1))
             extra = {"extra_obstacles": torch.cat(rows)}
+        if any(p.shapes is not None for p in parts):
+            extra["shapes"] = [t for p in parts for t in (p.shapes or [""] * len(p))]
         return Scenarios(
             **{name: torch.cat([getattr(p, name) for p in parts]) for name in COLUMNS},
             ids=[i for p in parts for i in p.ids],
@@ -220,6 +256,18 @@ def _check_geometry(s: Scenarios, path: str | os.PathLike) -> None:
                 )
         for i in torch.nonzero(bad_r).flatten().tolist()[:1]:
             raise ScenarioFileError(path, i + 1, col, f"expected a radius > 0, got {r[i].item():g}")
+
+
+def _check_shapes(s: Scenarios, path: str | os.PathLike) -> None:
+    """Refuse a start or a goal inside a polygon or on a wall."""
+    if s.shapes is None:
+        return
+    seg, pid = shapes_tensor(s.shapes)
+    world = Obstacles.from_discs(s.start_x.new_zeros((len(s), 0, 3))).with_segments(*segments_from_padded(seg, pid))
+    for name, px, py in (("start", s.start_x, s.start_y), ("goal", s.goal_x, s.goal_y)):
+        for i in torch.nonzero(clearance(world, px, py) <= 0).flatten().tolist()[:1]:
+            raise ScenarioFileError(path, i + 1, SHAPES_COLUMN, f"the {name} ({px[i].item():g}, {py[i].item():g}) "
+                                    "is inside a polygon or on a wall")  # fmt: skip
 
 
 def _number(path: Path, row_no: int, column: str, raw: str) -> float:
@@ -298,9 +346,19 @@ def load_scenarios(path: str | os.PathLike) -> Scenarios:
             extra: list[list[list[float]]] = []
             ids: list[str] = []
             seen: dict[str, int] = {}
+            shapes: list[str] = []
             for row_no, row in enumerate(reader, start=1):
+                shape = (row.get(SHAPES_COLUMN) or "").strip()
+                if shape:
+                    try:
+                        parse_shapes(shape)
+                    except ValueError as e:
+                        raise ScenarioFileError(path, row_no, SHAPES_COLUMN, str(e)) from None
+                shapes.append(shape)
+                no_disc = shape and not any((row.get(c) or "").strip() for c in COLUMNS[5:])
                 for c in COLUMNS:
-                    values[c].append(_number(path, row_no, c, (row.get(c) or "").strip()))
+                    raw = (row.get(c) or "").strip()
+                    values[c].append(math.nan if no_disc and c in COLUMNS[5:] else _number(path, row_no, c, raw))
                 cells = []
                 for cols in groups:
                     raws = [(row.get(c) or "").strip() for c in cols]
@@ -329,9 +387,12 @@ def load_scenarios(path: str | os.PathLike) -> Scenarios:
         trimmed = _trim(torch.tensor(extra, dtype=torch.float64))  # (R, K-1, 3)
         if trimmed is not None:
             more = {"extra_obstacles": trimmed}
+    if any(shapes):
+        more["shapes"] = shapes
     s = Scenarios(**{c: torch.tensor(values[c], dtype=torch.float64) for c in COLUMNS}, ids=ids, **more)
     _check_start_goal_apart(s, path)
     _check_geometry(s, path)
+    _check_shapes(s, path)
     return s
 
 
@@ -354,6 +415,7 @@ def save_scenarios(scenarios: Scenarios, path: str | os.PathLike) -> None:
     k = scenarios.max_obstacles
     extra = [] if k == 1 else scenarios.extra_obstacles.detach().to("cpu", torch.float64).tolist()
     head = ["id", *COLUMNS, *(c for j in range(2, k + 1) for c in obstacle_columns(j))]
+    head += [SHAPES_COLUMN] if scenarios.shapes is not None else []
     with atomic_path(path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as f:
         w = csv.writer(f, lineterminator="\n")
         w.writerow(head)
@@ -361,7 +423,9 @@ def save_scenarios(scenarios: Scenarios, path: str | os.PathLike) -> None:
             more = []
             for x, y, r in extra[i] if extra else []:
                 more += ["", "", ""] if math.isnan(r) else [repr(x), repr(y), repr(r)]
-            w.writerow((ident, *(repr(cols[c][i]) for c in COLUMNS), *more))
+            more += [scenarios.shapes[i]] if scenarios.shapes is not None else []
+            first = ["" if math.isnan(cols[c][i]) else repr(cols[c][i]) for c in COLUMNS]
+            w.writerow((ident, *first, *more))
 
 
 def canonical_scenario() -> Scenarios:
@@ -380,176 +444,23 @@ def canonical_scenario() -> Scenarios:
     return Scenarios(**{k: torch.tensor([v], dtype=torch.float64) for k, v in one.items()}, ids=["canonical"])
 
 
-@dataclass(frozen=True)
-class GeneratorParams:
-    """The distribution of :func:`generate_scenarios` (lengths in units, angles in degrees).
-
-    ==========================  =====================================================================
-    parameter                   meaning
-    ==========================  =====================================================================
-    ``distance``                start -> goal distance, uniform in this range
-    ``radius``                  obstacle radius, uniform
-    ``along``                   obstacle centre's position along start -> goal, fraction, uniform
-    ``on_line_fraction``        share of obstacles centred exactly on the straight line
-    ``max_offset``              otherwise the centre is off the line by uniform +-(r + max_offset)
-    ``heading_offset_deg``      start heading = direction to the goal +- uniform in this range
-    ``min_surface_distance``    start and goal are at least this far from the obstacle surface
-    ==========================  =====================================================================
-    """
-
-    distance: tuple[float, float] = (60.0, 120.0)
-    radius: tuple[float, float] = (3.0, 15.0)
-    along: tuple[float, float] = (0.35, 0.65)
-    on_line_fraction: float = 0.3
-    max_offset: float = 5.0
-    heading_offset_deg: tuple[float, float] = (20.0, 60.0)
-    min_surface_distance: float = 15.0
+#: The generators live in :mod:`neurofuzzy.world.scenario_generators`; these names stay importable from here.
+_GENERATED = ("GeneratorParams", "generate_scenarios", "ClutterParams", "generate_cluttered")
 
 
-def generate_scenarios(n: int, seed: int, params: GeneratorParams | None = None, prefix: str = "s") -> Scenarios:
-    """``n`` random scenarios from ``params``, reproducible from ``seed`` (float64, CPU).
+def __getattr__(name: str):  # noqa: ANN202 - PEP 562 lazy re-export (the generators import this module)
+    if name in _GENERATED:
+        from neurofuzzy.world import scenario_generators
 
-    The start is at a random position in [-50, 50]^2 with the goal in a random direction; the start heading
-    never faces the target (offset of ``heading_offset_deg`` to a random side). Draws that put the start or
-    the goal closer than ``min_surface_distance`` to the obstacle surface are redrawn.
-    """
-    if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
-    g = torch.Generator().manual_seed(seed)
-    p = params if params is not None else GeneratorParams()
-    out: list[Scenarios] = []
-    have = 0
-    while have < n:
-        m = 2 * (n - have) + 8
-
-        def u(lo: float, hi: float, m: int = m) -> torch.Tensor:
-            return lo + (hi - lo) * torch.rand(m, generator=g, dtype=torch.float64)
-
-        sx, sy = u(-50.0, 50.0), u(-50.0, 50.0)
-        direction = u(-math.pi, math.pi)
-        dist = u(*p.distance)
-        gx, gy = sx + dist * torch.cos(direction), sy + dist * torch.sin(direction)
-        r = u(*p.radius)
-        along = u(*p.along)
-        on_line = torch.rand(m, generator=g, dtype=torch.float64) < p.on_line_fraction
-        offset = torch.where(on_line, 0.0, u(-1.0, 1.0) * (r + p.max_offset))
-        ox = sx + along * (gx - sx) - offset * torch.sin(direction)
-        oy = sy + along * (gy - sy) + offset * torch.cos(direction)
-        side = torch.where(torch.rand(m, generator=g) < 0.5, -1.0, 1.0).to(torch.float64)
-        heading = direction + side * torch.deg2rad(u(*p.heading_offset_deg))
-        heading = wrap_angle(heading)
-        ok = (torch.hypot(sx - ox, sy - oy) - r >= p.min_surface_distance) & (
-            torch.hypot(gx - ox, gy - oy) - r >= p.min_surface_distance
-        )
-        keep = torch.nonzero(ok).flatten()[: n - have]
-        vals = [sx, sy, heading, gx, gy, ox, oy, r]
-        out.append(Scenarios(*[v[keep] for v in vals], ids=[""] * len(keep)))
-        have += len(keep)
-    s = Scenarios.concat(out)
-    s.ids = [f"{prefix}{i:04d}" for i in range(n)]
-    return s
-
-
-@dataclass(frozen=True)
-class ClutterParams:
-    """The distribution of :func:`generate_cluttered` (lengths in units, angles in degrees).
-
-    ==========================  =====================================================================
-    parameter                   meaning
-    ==========================  =====================================================================
-    ``distance``                start -> goal distance, uniform in this range
-    ``count``                   number of discs, uniform integer in this range (inclusive)
-    ``radius``                  disc radius, uniform
-    ``along``                   disc centre's position along start -> goal, fraction, uniform
-    ``max_offset``              centre off the line by uniform +-max_offset (the first disc: +-0.8 r,
-                                so the straight start-goal segment cuts at least one disc)
-    ``min_gap``                 surfaces of two discs are at least this far apart
-    ``heading_offset_deg``      start heading = direction to the goal +- uniform in this range
-    ``min_surface_distance``    start and goal are at least this far from every disc surface
-    ==========================  =====================================================================
-    """
-
-    distance: tuple[float, float] = (60.0, 120.0)
-    count: tuple[int, int] = (2, 6)
-    radius: tuple[float, float] = (3.0, 10.0)
-    along: tuple[float, float] = (0.15, 0.85)
-    max_offset: float = 25.0
-    min_gap: float = 20.0
-    heading_offset_deg: tuple[float, float] = (20.0, 60.0)
-    min_surface_distance: float = 15.0
-
-
-def generate_cluttered(n: int, seed: int, params: ClutterParams | None = None, prefix: str = "c") -> Scenarios:
-    """``n`` random scenarios with several discs each (float64, CPU), reproducible from ``seed``.
-
-    Start, goal and start heading are drawn as in :func:`generate_scenarios`; then the discs one at a time,
-    each redrawn (up to 100 times) until it keeps ``min_gap`` to the discs before it and
-    ``min_surface_distance`` to the start and the goal; a disc that cannot be placed is left out (the count
-    is then smaller, never below 2: the whole scenario is redrawn).
-    """
-    if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
-    g = torch.Generator().manual_seed(seed)
-    p = params if params is not None else ClutterParams()
-
-    def u(lo: float, hi: float) -> float:
-        return lo + (hi - lo) * float(torch.rand((), generator=g, dtype=torch.float64))
-
-    rows: list[tuple[list[float], list[list[float]]]] = []
-    while len(rows) < n:
-        sx, sy, direction, dist = u(-50.0, 50.0), u(-50.0, 50.0), u(-math.pi, math.pi), u(*p.distance)
-        gx, gy = sx + dist * math.cos(direction), sy + dist * math.sin(direction)
-        count = int(torch.randint(p.count[0], p.count[1] + 1, (), generator=g))
-        discs: list[list[float]] = []
-        for k in range(count):
-            for _ in range(100):
-                r = u(*p.radius)
-                along = u(*p.along)
-                offset = u(-0.8, 0.8) * r if k == 0 else u(-p.max_offset, p.max_offset)
-                ox = sx + along * (gx - sx) - offset * math.sin(direction)
-                oy = sy + along * (gy - sy) + offset * math.cos(direction)
-                far = min(math.hypot(sx - ox, sy - oy), math.hypot(gx - ox, gy - oy)) - r >= p.min_surface_distance
-                apart = all(math.hypot(ox - a, oy - b) - r - c >= p.min_gap for a, b, c in discs)
-                if far and apart:
-                    discs.append([ox, oy, r])
-                    break
-            if k == 0 and not discs:
-                break
-        if len(discs) < max(2, p.count[0]):
-            continue
-        side = 1.0 if float(torch.rand((), generator=g)) < 0.5 else -1.0
-        heading = direction + side * math.radians(u(*p.heading_offset_deg))
-        heading = (heading + math.pi) % (2 * math.pi) - math.pi
-        rows.append(([sx, sy, heading, gx, gy], discs))
-    k_max = max(len(d) for _, d in rows)
-    base = torch.tensor([r[0] + r[1][0] for r in rows], dtype=torch.float64)  # (R, 8)
-    extra = torch.full((n, k_max - 1, 3), math.nan, dtype=torch.float64)
-    for i, (_, discs) in enumerate(rows):
-        if len(discs) > 1:
-            extra[i, : len(discs) - 1] = torch.tensor(discs[1:], dtype=torch.float64)
-    columns = (c.clone() for c in base.T.contiguous())
-    return Scenarios(*columns, ids=[f"{prefix}{i:04d}" for i in range(n)], extra_obstacles=extra)
+        return getattr(scenario_generators, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def main(argv: Sequence[str] | None = None) -> None:
-    """Command line: write a generated suite or the canonical scenario to a CSV."""
-    ap = argparse.ArgumentParser(prog="python -m neurofuzzy.world.scenarios", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", required=True, help="CSV to write (atomically)")
-    ap.add_argument("--n", type=int, default=300, help="number of scenarios (default 300)")
-    ap.add_argument("--seed", type=int, default=0, help="random seed")
-    ap.add_argument("--prefix", default=None, help="id prefix (default: the output file's stem + '-')")
-    ap.add_argument("--canonical", action="store_true", help="write the canonical scenario instead")
-    ap.add_argument("--cluttered", action="store_true", help="several discs per scenario (ClutterParams)")
-    a = ap.parse_args(argv)
-    prefix = a.prefix if a.prefix is not None else Path(a.out).stem + "-"
-    if a.canonical:
-        s = canonical_scenario()
-    elif a.cluttered:
-        s = generate_cluttered(a.n, a.seed, prefix=prefix)
-    else:
-        s = generate_scenarios(a.n, a.seed, prefix=a.prefix if a.prefix is not None else Path(a.out).stem + "-")
-    save_scenarios(s, a.out)
-    print(f"wrote {len(s)} scenario(s) to {a.out}")
+    """Command line: write a generated suite or the canonical scenario (:func:`scenario_generators.main`)."""
+    from neurofuzzy.world.scenario_generators import main as generate_main
+
+    generate_main(argv)
 
 
 if __name__ == "__main__":
