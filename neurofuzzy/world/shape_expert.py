@@ -133,6 +133,12 @@ class ShapeExpert:
 _PLANS: dict[str, tuple] = {}
 
 
+def _fingerprint(t: torch.Tensor) -> tuple:
+    flat = t.detach().reshape(-1).to(torch.float64)
+    w = torch.arange(1, flat.numel() + 1, dtype=torch.float64, device=flat.device)
+    return tuple(t.shape), float(flat.sum()), float((flat * w).sum())
+
+
 def expert_heading(
     x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor, goal: torch.Tensor, world: ShapeWorld,
     expert: ShapeExpert | None = None,
@@ -140,10 +146,9 @@ def expert_heading(
     """theta_des ``(R,)``, rad, of robot r at ``(x, y, theta)`` ``(R,)`` in world r (goal ``(R, 2)``), the plan
     built once for the same goals and world tensors and reused (what the batched expert calls every step)."""
     ex = expert if expert is not None else ShapeExpert()
-    # Same tensors (addresses) with the same contents (sums: an in-place edit is noticed) -> same plan.
-    key = (goal.data_ptr(), world.segments.data_ptr(), world.discs.data_ptr(), tuple(world.segments.shape),
-           tuple(world.discs.shape), ex, float(goal.sum()), float(world.segments.sum()),
-           float(world.discs.sum()))  # fmt: skip
+    # Same shapes and contents (two weighted sums per tensor) -> same plan, even when the caller rebuilds the
+    # world's tensors every step.
+    key = (ex, *(_fingerprint(t) for t in (goal, world.segments, world.discs)))
     hit = _PLANS.get("last")
     if hit is None or hit[0] != key:
         hit = (key, ex.plan(goal, world), (goal, world))
