@@ -23,6 +23,7 @@ is one line and exit code 2. A figure's file name comes from its scenario id mad
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -35,7 +36,13 @@ from neurofuzzy.export.fis import FisFormatError, read_fis
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, load_controller, paper_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report, report_markdown
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
-from neurofuzzy.safe_paths import confined_path, output_file_problem, output_folder_problem, unique_file_names
+from neurofuzzy.safe_paths import (
+    confined_path,
+    input_among,
+    output_file_problem,
+    output_folder_problem,
+    unique_file_names,
+)
 from neurofuzzy.settings import ConfigError, add_arguments, find_setting, given_settings, replace_settings, section
 from neurofuzzy.shipped import SHIPPED, resolve_path
 from neurofuzzy.world.drives import DriveFileError
@@ -80,8 +87,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--plots", metavar="DIR", help="write workspace figures (PNG) into this folder")
     ap.add_argument("--n-plots", type=int, default=N_PLOTS, help="suite scenarios to plot (default: %(default)s)")
     ap.add_argument("--paper", action="store_true", help="redraw the paper's Figs. 7-12 (canonical scenario)")
-    ap.add_argument("--interpretability", action="store_true",
-                    help="also print each controller's interpretability report (order, coverage, similarity)")
+    ap.add_argument(
+        "--interpretability",
+        action="store_true",
+        help="also print each controller's interpretability report (order, coverage, similarity)",
+    )
     ap.add_argument("--out", default=str(PAPER_FIGURES), metavar="DIR", help="--paper folder (default: %(default)s)")
     return ap
 
@@ -97,12 +107,13 @@ def load_robot_controller(path: Path) -> FuzzyLayer:
     Raises:
         ControllerFileError, FisFormatError: the file cannot be read, or the ``.fis`` is not a robot controller.
     """
-    if path.suffix.lower() != ".fis":
-        return load_controller(path, dtype=DTYPE)
-    layer = read_fis(path, dtype=DTYPE)
-    if (layer.n_inputs, layer.n_outputs) != (2, 1):
-        raise FisFormatError(path, None, f"a robot controller has 2 inputs (theta_obs deg, d_obs units) and 1 output "
-                             f"(theta_rep deg); this file has {layer.n_inputs} and {layer.n_outputs}")  # fmt: skip
+    fis = path.suffix.lower() == ".fis"
+    layer = read_fis(path, dtype=DTYPE) if fis else load_controller(path, dtype=DTYPE)
+    shape = (getattr(layer, "n_inputs", None), getattr(layer, "n_outputs", None))
+    if shape != (2, 1):
+        problem = (f"the controller has {shape[0]} inputs and {shape[1]} outputs where the robot's needs 2 inputs "
+                   "(theta_obs deg, d_obs units) and 1 output (theta_rep deg)")  # fmt: skip
+        raise FisFormatError(path, None, problem) if fis else ControllerFileError(path, "inputs", problem)
     return layer
 
 
@@ -117,19 +128,14 @@ def output_problems(a: argparse.Namespace) -> list[str]:
         outputs = [("--json", a.json, output_file_problem), ("--per-scenario", a.per_scenario, output_file_problem),
                    ("--plots", a.plots, output_folder_problem)]  # fmt: skip
     problems = [f"{flag}: {why}" for flag, value, check in outputs if value and (why := check(value)) is not None]
-    inputs = [a.scenarios, *(c for c in a.controller if c != "expert")]
+    inputs = {}
+    for given in [a.scenarios, *(c for c in a.controller if c != "expert")]:
+        with contextlib.suppress(OSError):  # a shipped name that does not exist is reported when it is read
+            inputs[resolve_path(given)] = given
     for flag, value, _ in outputs:
-        for given in inputs:
-            if value and _same_file(value, given):
-                problems.append(f"{flag}: {value} is also an input ({given}); it would be overwritten")
+        if value and (given := input_among(value, inputs)) is not None:
+            problems.append(f"{flag}: {value} is also an input ({inputs[given]}); it would be overwritten")
     return problems
-
-
-def _same_file(output: str, given: str) -> bool:
-    try:
-        return Path(output).exists() and Path(output).samefile(resolve_path(given))
-    except OSError:
-        return False
 
 
 def evaluate(argv: Sequence[str] | None = None) -> list[dict]:

@@ -8,18 +8,67 @@ file name (sanitised, never refused: a recording session should not fail over an
 :func:`output_file_problem` and :func:`output_folder_problem` check an output path a user gave *before* the
 work that fills it (an evaluation, a recording), so that a folder given as ``--json`` or a read-only
 ``--plots`` is one line at the start, not a traceback after the results were computed. They create nothing.
+Both follow the policy of :func:`neurofuzzy.atomic.atomic_path` (docs/reliability.md): an output file may be a
+regular file (replaced), a symbolic link to one (the file it points to is replaced, the link kept) or absent; a
+folder, a FIFO, a socket or a device is refused (:func:`replace_problem`). :func:`input_among` finds an output
+that is one of the command's inputs (through links), which no command may overwrite.
 """
 
 from __future__ import annotations
 
 import os
 import re
+import stat
 from collections.abc import Iterable
 from pathlib import Path
 
 #: Characters kept in a file name made from a name in a file; every other run of characters becomes ``_``.
 _UNSAFE = re.compile(r"[^A-Za-z0-9._+-]+")
 _MAX_STEM = 100
+
+_KINDS = (
+    (stat.S_ISFIFO, "a FIFO (named pipe)"),
+    (stat.S_ISSOCK, "a socket"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+)
+
+
+def special_kind(mode: int) -> str:
+    """What a file of ``os.stat`` mode ``mode`` is, other than a regular file or a folder: "a FIFO (named
+    pipe)", "a socket", "a character device", "a block device" or "something else"."""
+    return next((kind for test, kind in _KINDS if test(mode)), "something else")
+
+
+def replace_problem(path: str | os.PathLike) -> str | None:
+    """Why whatever is at ``path`` (followed through symbolic links) must not be replaced by a regular file, as a
+    predicate ("is a folder, not a file", "is a FIFO (named pipe), not a regular file"), or ``None``: nothing is
+    there (a dangling link included) or a regular file is. Writing over a device or a FIFO by renaming a
+    temporary file would turn it into a regular file (as root, ``/dev/full`` would become one)."""
+    try:
+        mode = os.stat(path).st_mode
+    except FileNotFoundError:
+        return None
+    except OSError as error:
+        return f"cannot be examined ({error.strerror or error})"
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "is a folder, not a file"
+    return f"is {special_kind(mode)}, not a regular file"
+
+
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether ``a`` and ``b`` both exist and are one file (through symbolic and hard links)."""
+    try:
+        return os.path.samefile(a, b)
+    except (OSError, ValueError):
+        return False
+
+
+def input_among(output: str | os.PathLike, inputs: Iterable[str | os.PathLike]) -> str | os.PathLike | None:
+    """The first of ``inputs`` that ``output`` would overwrite (the same file, through links), or ``None``."""
+    return next((given for given in inputs if same_file(output, given)), None)
 
 
 def safe_file_name(name: object, fallback: str = "unnamed") -> str:
@@ -78,11 +127,13 @@ def output_folder_problem(folder: str | os.PathLike) -> str | None:
 
 
 def output_file_problem(path: str | os.PathLike) -> str | None:
-    """Why ``path`` cannot be written (atomically, beside itself), or ``None``: it is a folder, or its folder
-    cannot be made or written to."""
+    """Why ``path`` cannot be written (atomically, beside the file it names), or ``None``: it is a folder, a FIFO,
+    a socket or a device (:func:`replace_problem`), or the folder of the file cannot be made or written to. A
+    symbolic link is followed: the file it points to is what is written."""
     if os.fspath(path).endswith(("/", os.sep)):
         return f"{os.fspath(path)} names a folder, not a file"
     path = Path(path)
-    if path.is_dir():
-        return f"{path} is a folder, not a file"
-    return output_folder_problem(path.parent)
+    if (why := replace_problem(path)) is not None:
+        return f"{path} {why}"
+    target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    return output_folder_problem(target.parent)

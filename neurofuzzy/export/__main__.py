@@ -7,12 +7,15 @@ CONTROLLER is a controller file (JSON, as written by ``save_controller`` or ``tr
 generic layer's) or a ``.fis`` file (ours, Octave's or MATLAB's: gaussmf or gbellmf, constant or linear, one or
 several outputs). A Table-1 controller gets all four files; any other layer controller.fis and controller.fll (the
 rule tables need Table 1's layout: a note says so). A file that cannot be read, or a degenerate controller, is
-refused in one line (exit 2) and nothing is written.
+refused in one line (exit 2) and nothing is written. So is an output that is the input controller (also through a
+symbolic link) or a folder, a FIFO or a device (the output policy of :mod:`neurofuzzy.atomic`), checked before
+anything is read.
 """
 
 from __future__ import annotations
 
 import argparse
+import errno
 import sys
 from pathlib import Path
 
@@ -21,7 +24,26 @@ import torch
 from neurofuzzy.export import SKIPPED, export_all, is_table_controller
 from neurofuzzy.export.fis import FisFormatError, read_fis
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, load_controller
+from neurofuzzy.safe_paths import replace_problem, same_file
 from neurofuzzy.shipped import resolve_path
+
+#: Every file ``--to DIR`` may write (a generic layer gets the last two).
+TO_FILES = ("rules.md", "rules.csv", "controller.fis", "controller.fll")
+
+
+def output_problem(args: argparse.Namespace) -> str | None:
+    """Why an output of the command line must not be written, checked before anything is read or written: it is
+    the input controller (through links), or a folder, a FIFO or a device (:func:`replace_problem`). Folders
+    that cannot be made are found when written (the output policy of :mod:`neurofuzzy.atomic`)."""
+    outputs = [("--onnx", args.onnx)] if args.onnx is not None else []
+    if args.to is not None:
+        outputs += [("--to", args.to / name) for name in TO_FILES]
+    for flag, path in outputs:
+        if same_file(path, args.controller):
+            return f"{flag}: {path} is the input controller {args.controller}; it would be overwritten"
+        if (why := replace_problem(path)) is not None:
+            return f"{flag}: {path} {why}"
+    return None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,12 +54,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--onnx", type=Path, metavar="FILE", help="also write the controller as an ONNX model")
     parser.add_argument("--name", default="neurofuzzy", help="system name inside .fis/.fll (default: %(default)s)")
     parser.add_argument(
-        "--variant", choices=("auto", "shared", "per-rule"), default="auto",
+        "--variant",
+        choices=("auto", "shared", "per-rule"),
+        default="auto",
         help="term layout of .fis/.fll: shared terms where they still hold (auto), or force one (default: auto)",
     )
     args = parser.parse_args(argv)
     if args.to is None and args.onnx is None:
         parser.error("give --to DIR, --onnx FILE or both")
+    if (problem := output_problem(args)) is not None:
+        print(f"{parser.prog}: error: {problem}", file=sys.stderr)
+        return 2
     try:
         if args.controller.suffix.lower() == ".fis":
             layer = read_fis(args.controller, dtype=torch.float64)
@@ -59,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{parser.prog}: error: {args.controller}: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:  # an output that cannot be written: --to a file, a read-only folder, a full disk
-        blocked = isinstance(exc, FileExistsError | NotADirectoryError)
+        blocked = exc.errno in (errno.EEXIST, errno.ENOTDIR)
         why = "a file is in the way of the output folder" if blocked else exc.strerror or str(exc)
         print(f"{parser.prog}: error: {exc.filename or args.to}: {why}", file=sys.stderr)
         return 2

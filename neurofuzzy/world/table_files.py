@@ -14,17 +14,12 @@ import os
 import stat
 from collections.abc import Sequence
 
+from neurofuzzy.safe_paths import special_kind
+
 #: Positions, radii and speeds beyond this magnitude (units, units/s) are not a workspace but a broken file:
 #: the fuzzy layer clips its inputs at 1e6, and squares of larger values lose every digit of a 30-unit sensor.
 MAGNITUDE_LIMIT = 1.0e6
 MAGNITUDE_TEXT = "1e6"
-
-_KINDS = (
-    (stat.S_ISFIFO, "a FIFO (named pipe)"),
-    (stat.S_ISSOCK, "a socket"),
-    (stat.S_ISCHR, "a character device"),
-    (stat.S_ISBLK, "a block device"),
-)
 
 
 def not_a_regular_file(path: str | os.PathLike) -> str | None:
@@ -40,8 +35,7 @@ def not_a_regular_file(path: str | os.PathLike) -> str | None:
         return None
     if stat.S_ISDIR(mode):
         return "is a folder, not a file"
-    kind = next((kind for test, kind in _KINDS if test(mode)), "something else")
-    return f"is {kind}, not a regular file"
+    return f"is {special_kind(mode)}, not a regular file"
 
 
 def delimiter_problem(header: Sequence[str]) -> str | None:
