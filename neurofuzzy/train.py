@@ -37,7 +37,9 @@ BAD_INPUT = (ValueError, FileNotFoundError, FileExistsError)
 def build_parser(prog: str | None = None) -> tuple[argparse.ArgumentParser, dict]:
     """The command line: one option per setting of :class:`RunConfig`, plus ``--resume``."""
     parser = argparse.ArgumentParser(
-        prog=prog, usage="%(prog)s [options]", description=__doc__,
+        prog=prog,
+        usage="%(prog)s [options]",
+        description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--resume", action="store_true",
@@ -152,6 +154,8 @@ def _run(run: TrainingRun, progress: object, prog: str, fail: Callable[[str], in
     except TrainingStoppedError as e:
         logging.getLogger("neurofuzzy.train").error("error: %s", e, extra={"file_only": True})
         return fail(str(e))
+    except OSError as e:  # a full disk: every output is written atomically, so the last checkpoint is whole
+        return fail(f"{e}; the last checkpoint in {out} is kept: continue with `{_command(prog)} --resume --out {out}`")
     finally:  # what was logged up to a stop is on disk (closing again after a finished run does nothing)
         if board is not None:
             board.close()

@@ -38,6 +38,7 @@ non-finite numbers is ever written.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import math
@@ -59,6 +60,7 @@ from neurofuzzy.learn.run_folder import (
     RunFolderLock,
     check_folder_path,
     refuse_busy,
+    refuse_inputs_among_outputs,
     refuse_other_outputs,
     remove_stale_temporaries,
 )
@@ -174,6 +176,17 @@ def _learnable(summary: LoadSummary, cfg: RunConfig, split: Split) -> None:
 def _paths(value: str) -> list[Path]:
     """A comma-separated list of path settings (``shipped:NAME`` allowed) as paths on disk."""
     return [resolve_path(part.strip()) for part in value.split(",") if part.strip()]
+
+
+def input_paths(cfg: RunConfig) -> dict[str, list[Path]]:
+    """Every file or folder the run reads, by option (for :func:`refuse_inputs_among_outputs`)."""
+    names = {"data.demos": cfg.data.demos, "aggregation.scenarios": cfg.aggregation.scenarios,
+             "validation.scenarios": cfg.validation.scenarios, "tune.scenarios": cfg.tune.scenarios}  # fmt: skip
+    found = {}
+    for path, value in names.items():
+        with contextlib.suppress(OSError):  # a shipped name that does not exist is reported when it is read
+            found[find_setting(RunConfig, path=path).flag] = _paths(value)
+    return found
 
 
 def load_inputs(cfg: RunConfig) -> RunInputs:
@@ -365,6 +378,7 @@ class TrainingRun:
             raise ValueError("the run needs an output folder (RunConfig.out)")
         out = Path(cfg.out)
         check_folder_path(out)
+        refuse_inputs_among_outputs(out, input_paths(cfg))
         refuse_busy(out)
         refuse_other_outputs(out)
         inputs = load_inputs(cfg)  # reads everything before the folder is touched
@@ -404,6 +418,7 @@ class TrainingRun:
                 raise CheckpointError(f"{Path(out) / CHECKPOINT}: its saved settings are not valid ({e}); it "
                                       "cannot be resumed (start a new run)") from None  # fmt: skip
             cfg, changes = resume_config(saved, {**(given or {}), "out": str(out)}, state)
+            refuse_inputs_among_outputs(out, input_paths(cfg))
             removed = remove_stale_temporaries(out)
             run = cls(cfg, load_inputs(cfg), callbacks, checkpoint, changes, lock=lock)
         except BaseException:

@@ -12,8 +12,11 @@ from __future__ import annotations
 import fcntl
 import os
 import re
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 from types import TracebackType
+
+from neurofuzzy.safe_paths import same_file
 
 LOCK_NAME = ".lock"
 
@@ -85,6 +88,22 @@ def refuse_other_outputs(folder: str | os.PathLike) -> list[str]:
     return found
 
 
+def refuse_inputs_among_outputs(folder: str | os.PathLike, inputs: Mapping[str, Iterable[Path]]) -> None:
+    """Refuse a run whose outputs would overwrite or join its inputs (:class:`RunFolderError`, naming the option):
+    an input file that is one of the :data:`RUN_OUTPUTS` of ``folder``, or an input folder that is ``folder``
+    itself (its rules.csv would be read as a drive at the next start). Compared through links; ``inputs`` maps
+    an option (``--data``) to the paths it names."""
+    folder = Path(folder)
+    for flag, paths in inputs.items():
+        for path in paths:
+            if same_file(path, folder):
+                raise RunFolderError(f"{flag} {path} is the run folder {folder}: the run's outputs (rules.csv) would "
+                                     "join its inputs; choose another --out")  # fmt: skip
+            if (name := next((n for n in RUN_OUTPUTS if same_file(folder / n, path)), None)) is not None:
+                raise RunFolderError(f"{flag} {path} is {folder / name}, which the run writes; it would be "
+                                     "overwritten: choose another --out")  # fmt: skip
+
+
 class RunFolderLock:
     """Exclusive lock on a run folder for the life of a run (a context manager; creates the folder).
 
@@ -147,9 +166,7 @@ class RunFolderLock:
     def __enter__(self) -> RunFolderLock:
         return self.acquire()
 
-    def __exit__(
-        self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None) -> None:
         self.release()
 
 

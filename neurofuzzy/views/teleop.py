@@ -32,6 +32,7 @@ import torch
 from matplotlib.backend_bases import KeyEvent
 from matplotlib.figure import Figure
 
+from neurofuzzy.safe_paths import same_file
 from neurofuzzy.views.workspace_plots import add_obstacles, scenario_obstacles
 from neurofuzzy.world.drives import write_drive
 from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig
@@ -191,6 +192,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="drive file to write on q")
     ap.add_argument("--step-deg", type=float, default=5.0, help="steering change per key press, deg")
     a = ap.parse_args(argv)
+    if same_file(a.out, a.scenario):
+        ap.error(f"--out {a.out} is the scenario file it reads ({a.scenario}); it would be overwritten")
     suite = load_scenarios(a.scenario)
     if not 0 <= a.row < len(suite):
         ap.error(f"--row {a.row}: {a.scenario} has {len(suite)} scenario(s), rows 0..{len(suite) - 1}")

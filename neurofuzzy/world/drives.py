@@ -49,6 +49,7 @@ import torch
 from torch.utils.data import Dataset
 
 from neurofuzzy.atomic import atomic_path
+from neurofuzzy.safe_paths import same_file
 from neurofuzzy.world.navigation import (
     DEFAULT_CONFIG,
     RobotConfig,
@@ -713,7 +714,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.exit(2, f"error: {error}\n")
     print(data.summary)
     if args.samples:
-        print(f"wrote {write_samples(data, args.samples)}")
+        if any(same_file(args.samples, path) for path in drive_paths(args.data)):
+            parser.exit(2, f"error: --samples {args.samples} is a drive file it reads; it would be overwritten\n")
+        try:
+            print(f"wrote {write_samples(data, args.samples)}")
+        except OSError as error:  # the output policy of neurofuzzy.atomic: one line naming --samples
+            parser.exit(2, f"error: --samples {error}\n")
     return 0
 
 

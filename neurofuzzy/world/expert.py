@@ -49,7 +49,7 @@ from typing import NamedTuple, NoReturn
 
 import torch
 
-from neurofuzzy.safe_paths import confined_path, output_folder_problem, unique_file_names
+from neurofuzzy.safe_paths import confined_path, output_folder_problem, same_file, unique_file_names
 from neurofuzzy.world.drives import DriveFileError, write_drive
 from neurofuzzy.world.geometry import tangent_arc_tangent
 from neurofuzzy.world.navigation import (
@@ -416,6 +416,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         fail(f"--scenarios: {e}")
     picked = seeded_subset(len(scenarios), a.count, a.seed)
     scenarios = scenarios.select(picked)
+    for name in unique_file_names(scenarios.ids):  # the drive files it would write: none may be the suite read
+        if same_file(drive := confined_path(a.out, name, ".csv"), a.scenarios):
+            fail(f"--out: {drive} would overwrite the scenario file it reads ({a.scenarios}); choose another --out")
     expert = ScriptedExpert(DEFAULT_CONFIG, margin=a.margin)
     try:
         result, paths = write_drives(
