@@ -109,10 +109,11 @@ def load_robot_controller(path: Path) -> FuzzyLayer:
     """
     fis = path.suffix.lower() == ".fis"
     layer = read_fis(path, dtype=DTYPE) if fis else load_controller(path, dtype=DTYPE)
-    shape = (getattr(layer, "n_inputs", None), getattr(layer, "n_outputs", None))
-    if shape != (2, 1):
-        problem = (f"the controller has {shape[0]} inputs and {shape[1]} outputs where the robot's needs 2 inputs "
-                   "(theta_obs deg, d_obs units) and 1 output (theta_rep deg)")  # fmt: skip
+    n_in, n_out = getattr(layer, "n_inputs", None), getattr(layer, "n_outputs", None)
+    wrong = [f"{n_in} inputs where the robot's needs 2 (theta_obs deg, d_obs units)"] if n_in != 2 else []
+    wrong += [f"{n_out} outputs where the robot's needs 1 (theta_rep deg)"] if n_out != 1 else []
+    if wrong:
+        problem = f"the controller has {' and '.join(wrong)}"
         raise FisFormatError(path, None, problem) if fis else ControllerFileError(path, "inputs", problem)
     return layer
 

@@ -123,7 +123,7 @@ def _sections(p: _Parser, text: str) -> dict[str, tuple[int, dict[str, tuple[int
     """``{section: (header line, {key: (line, value)})}``, ``[Rules]`` as a list of ``(line, text)``."""
     sections: dict = {}
     current = None
-    for number, raw in enumerate(text.splitlines(), start=1):
+    for number, raw in enumerate(text.removeprefix("\ufeff").splitlines(), start=1):  # CRLF too
         line = raw.strip()
         if not line or line[0] in "%#":
             continue
@@ -416,7 +416,7 @@ def read_fis(
             make a degenerate layer (:func:`neurofuzzy.fuzzy.validity.check_layer`).
     """
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8-sig")  # -sig: a byte-order mark (Windows Notepad) is dropped
     except OSError as exc:
         raise FisFormatError(path, None, f"cannot read: {exc.strerror or exc}") from exc
     except UnicodeDecodeError as exc:

@@ -293,7 +293,7 @@ def read_document(path: str | os.PathLike) -> tuple[_Reader, dict]:
     except OSError as exc:
         raise r.fail("(file)", f"cannot read: {exc.strerror or exc}") from exc
     try:
-        text = data.decode("utf-8")
+        text = data.decode("utf-8-sig")  # -sig: a byte-order mark (Windows Notepad) is dropped
     except UnicodeDecodeError as exc:
         kind = next((k for magic, k in _BINARY_KINDS if data.startswith(magic)), "a binary file?")
         raise r.fail("(file)", f"{_NOT_CONTROLLER}: byte {exc.start} is not UTF-8 text ({kind} {_HINT})") from None

@@ -49,6 +49,11 @@ collision.
 generated 256 at a time from a seed drawn from ``np_random``, so episodes are reproducible from ``reset(seed=)``);
 ``options={"index": i}`` picks row i of the suite.
 
+**Errors** (``ValueError``, one line): an action that is not finite (NaN or inf would make the observation and
+reward NaN for ever, poisoning a replay buffer) or of the wrong shape (one value for one robot, ``(N, 1)`` or
+``(N,)`` for N robots); ``options["index"]`` outside the suite (the message names the index and the suite's
+size) or without a suite; ``num_envs`` below 1. ``step()`` before ``reset()`` is a ``RuntimeError`` saying so.
+
 Rendering (``render_mode="rgb_array"``) rasterises the scene with numpy in :mod:`neurofuzzy.envs.rendering`;
 this module draws nothing.
 """
@@ -114,6 +119,25 @@ def _action_space(action_type: str, config: RobotConfig) -> spaces.Box:
     else:
         raise ValueError(f"action_type must be 'theta_rep' or 'steering', got {action_type!r}")
     return spaces.Box(-limit, limit, shape=(1,), dtype=np.float32)
+
+
+def _actions(action: Any, n: int | None, action_type: str) -> np.ndarray:
+    """``action`` as ``(n,)`` float64 (``n`` None: one robot, a scalar or one element); raises ValueError for the
+    wrong number of values or a non-finite one, which would make the observation and reward NaN for ever."""
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be numbers ({action_type}), got {action!r}") from None
+    want = 1 if n is None else n
+    if a.size != want or (n is not None and a.ndim not in (1, 2)) or (a.ndim == 2 and a.shape[1] != 1):
+        what = "one value, shape (1,)" if n is None else f"{n} actions, shape ({n}, 1), one per robot"
+        raise ValueError(f"action: expected {what}; got shape {a.shape}")
+    a = a.reshape(want)
+    bad = np.flatnonzero(~np.isfinite(a))
+    if bad.size:
+        where = "" if n is None else f" of robot {int(bad[0])}"
+        raise ValueError(f"action{where} is {a[bad[0]]} ({action_type}): actions must be finite")
+    return a
 
 
 class ObstacleAvoidanceEnv(gym.Env):
@@ -207,9 +231,11 @@ class ObstacleAvoidanceEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
         options = options or {}
+        if "index" in options and self._table is None:
+            raise ValueError("options['index'] picks a row of a scenario suite; this environment has none")
         if self._table is not None:
-            i = int(options["index"]) if "index" in options else int(self.np_random.integers(len(self._table)))
-            row = self._table[i]
+            i = _index(options["index"], len(self._table)) if "index" in options else None
+            row = self._table[i if i is not None else int(self.np_random.integers(len(self._table)))]
         else:
             if seed is not None or not self._generated:
                 batch = generate_cluttered(GENERATED_BATCH, seed=int(self.np_random.integers(2**31 - 1)),
@@ -225,10 +251,12 @@ class ObstacleAvoidanceEnv(gym.Env):
         return obs, self._info()
 
     def step(self, action):
+        if not hasattr(self, "outcome"):
+            raise RuntimeError("step() before reset(): call reset() to start an episode")
         if self.outcome != 0:
             raise RuntimeError("step() after the episode ended: call reset()")
         c = self.config
-        a = float(np.asarray(action, dtype=np.float64).reshape(-1)[0])
+        a = float(_actions(action, None, self.action_type)[0])
         if self.action_type == "theta_rep":
             theta_rep = min(max(a, -THETA_REP_LIMIT), THETA_REP_LIMIT) if self._seen else 0.0
             theta_or = _wrap(self._theta_att - math.radians(theta_rep))
@@ -263,6 +291,15 @@ class ObstacleAvoidanceEnv(gym.Env):
         from neurofuzzy.envs.rendering import rasterise  # numpy only; world/ draws nothing itself
 
         return rasterise(self.obstacles, (self.x, self.y, self.theta), self.goal, self.path)
+
+
+def _index(value: Any, n: int) -> int:
+    """``options["index"]`` checked against a suite of ``n`` scenarios."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise ValueError(f"options['index'] must be a whole number, got {value!r}")
+    if not 0 <= value < n:
+        raise ValueError(f"options['index'] = {value} is outside the suite of {n} scenario(s) (0..{n - 1})")
+    return int(value)
 
 
 def _scenario_table(s: Scenarios) -> list[tuple[str, tuple[float, float, float], tuple[float, float], list]]:
@@ -319,14 +356,16 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
     ) -> None:
         from neurofuzzy.world.scenarios import CLUTTERED_TRAIN_PATH
 
-        self.num_envs = num_envs
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
+        self.num_envs = int(num_envs)
         self.suite = _suite(scenarios if scenarios is not None else CLUTTERED_TRAIN_PATH).to("cpu", torch.float64)
         self.action_type = action_type
         self.config = config
         self.single_observation_space = _observation_space(config)
         self.single_action_space = _action_space(action_type, config)
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)
+        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
         self._obstacles, self._mask = self.suite.padded_obstacles()  # (S, K, 3), (S, K)
 
     def _draw(self, which: torch.Tensor) -> None:
@@ -370,8 +409,10 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
         return obs, {}
 
     def step(self, actions):
+        if not hasattr(self, "_last"):
+            raise RuntimeError("step() before reset(): call reset() to start the episodes")
         c = self.config
-        a = torch.as_tensor(np.asarray(actions, dtype=np.float64)).reshape(self.num_envs)
+        a = torch.from_numpy(_actions(actions, self.num_envs, self.action_type))
         p, att, d_before = self._last
         if self.action_type == "theta_rep":
             theta_rep = torch.where(p.seen, a.clamp(-THETA_REP_LIMIT, THETA_REP_LIMIT), 0.0)

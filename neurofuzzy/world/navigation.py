@@ -21,12 +21,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 import torch
 
-from neurofuzzy.settings import check_fields, setting
+from neurofuzzy.settings import ConfigError, check_fields, setting
 from neurofuzzy.world.scene import Scene
 
 #: A repulsive controller: ``(B, 2)`` inputs ``[theta_obs (deg), d_obs (units)]`` -> ``(B, 1)`` theta_rep (deg).
@@ -57,6 +57,20 @@ class RobotConfig:
 
     def __post_init__(self) -> None:
         check_fields(self)
+        self._check_step()
+
+    def _check_step(self) -> None:
+        """One step (``speed * dt``) must not exceed half the goal tolerance: a longer one can jump over the goal
+        (and through obstacles), and the path lengths, clearances and success of such a run mean nothing."""
+        step = self.speed * self.dt
+        if step <= self.goal_tolerance / 2:
+            return
+        # Blame the setting that was changed (the command line names its option), dt when none was.
+        changed = [n for n in ("speed", "dt", "goal_tolerance") if getattr(self, n) != _DEFAULTS[n]] or ["dt"]
+        raise ConfigError(type(self), changed[0], f"a step of speed * dt = {step:g} units is more than half the goal "
+                          f"tolerance ({self.goal_tolerance:g} units): the robot could step over the goal and "
+                          "through obstacles, which makes a run meaningless; make speed or dt smaller, or "
+                          "goal_tolerance larger")  # fmt: skip
 
     @property
     def phi_max(self) -> float:
@@ -68,6 +82,9 @@ class RobotConfig:
         """Radius of the tightest circle the robot can drive, l / tan(phi_max), units."""
         return self.wheelbase / math.tan(self.phi_max)
 
+
+#: The defaults of the settings :meth:`RobotConfig._check_step` relates.
+_DEFAULTS = {f.name: f.default for f in fields(RobotConfig)}
 
 #: The default constants, shared by every module that takes a ``config``.
 DEFAULT_CONFIG = RobotConfig()
