@@ -105,13 +105,13 @@ def test_interrupted_tuning_resumes_to_the_same_controller(small_world, tmp_path
     expected = straight.run()
 
     interrupted = TrainingRun.from_config(config(small_world, tmp_path / "cut"))
-    # the run's callbacks come before the phase's checkpoint saver: interrupting in generation 3 leaves the
-    # checkpoint of generation 2, as a Ctrl-C during generation 3 would
+    # the phase's checkpoint saver comes before the run's callbacks (a generation is logged once it is saved):
+    # interrupting in generation 3's logging leaves the checkpoint of generation 3
     interrupted.tuning_callbacks.append(InterruptAt(3))
     with pytest.raises(KeyboardInterrupt):
         interrupted.run()
     ckpt = torch.load(tmp_path / "cut" / "checkpoint.pt", weights_only=True)
-    assert ckpt["run"]["phase"] == "tune" and ckpt["run"]["tuner"]["state"]["generation"] == 2
+    assert ckpt["run"]["phase"] == "tune" and ckpt["run"]["tuner"]["state"]["generation"] == 3
 
     resumed = TrainingRun.resume(tmp_path / "cut")
     again = resumed.run()

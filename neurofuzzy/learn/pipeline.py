@@ -39,6 +39,7 @@ non-finite numbers is ever written.
 from __future__ import annotations
 
 import contextlib
+import copy
 import json
 import logging
 import math
@@ -251,6 +252,29 @@ def saved_config(checkpoint: Mapping[str, Any]) -> RunConfig:
     return from_flat(RunConfig, doc, saved=True)
 
 
+def repaired_config(checkpoint: Mapping[str, Any], given: Mapping[str, Any]) -> tuple[RunConfig, list[str]]:
+    """:func:`saved_config`, where each saved value that is no longer valid (``lr: inf``, saved by a version that
+    took it) is replaced by the value given again (``given``: dotted path -> value); returns it and one line per
+    replacement. Raises :class:`ConfigError` for an invalid saved value not given again."""
+    doc = copy.deepcopy(dict(checkpoint["run_config"]))
+    replaced: list[str] = []
+    while True:
+        try:
+            return saved_config({"run_config": doc}), replaced
+        except ConfigError as e:
+            path = e.name.removeprefix("checkpoint run_config.")
+            *sections, name = path.split(".")
+            owner = doc
+            for part in sections:
+                owner = owner.get(part) if isinstance(owner, dict) else None
+            if path not in given or not isinstance(owner, dict) or owner.get(name) == given[path]:
+                raise
+            flag = find_setting(RunConfig, path=path).flag
+            replaced.append(f"{flag} {format_value(given[path])} (the saved {format_value(owner[name])} is no longer "
+                            f"valid: {e.problem})")  # fmt: skip
+            owner[name] = given[path]
+
+
 def refuse_unused(cfg: RunConfig, given: Iterable[str]) -> None:
     """Refuse a setting given explicitly (dotted paths) that ``cfg``'s other values leave unused (``--lr`` with
     ``--method manual``): silently ignoring it would mislead."""
@@ -293,6 +317,13 @@ def resume_config(saved: RunConfig, given: Mapping[str, Any], state: RunState) -
     cfg = replace_settings(saved, values)
     refuse_unused(cfg, given)
     return cfg, changes
+
+
+def _flag_of(path: str) -> str:
+    try:
+        return find_setting(RunConfig, path=path).flag
+    except KeyError:
+        return "the option"
 
 
 def _get(cfg: Any, path: str) -> Any:
@@ -359,10 +390,15 @@ class TrainingRun:
             self.state = RunState(**checkpoint["run"])
             # After a numerical stop with new train settings the saved optimiser state (its rates, Adam's moments
             # of the diverging steps) is not carried over: the optimiser starts afresh at the new settings.
-            fresh = self.state.numerical_stop is not None and saved_config(checkpoint).train != cfg.train
+            try:
+                saved_train = saved_config(checkpoint).train
+            except ConfigError:  # a saved value no longer valid, replaced on resume: no optimiser state of it
+                saved_train = None
+            fresh = saved_train is None or (self.state.numerical_stop is not None and saved_train != cfg.train)
             self.trainer.load_state_dict(checkpoint["trainer"], optimizer=not fresh)
         self.new_changes = list(changes)
         self.tuning_callbacks: list[Any] = []  # generation callbacks of the tuning phase (on_generation)
+        self._after_checkpoint: list[tuple[Any, ...]] = []  # events told once the phase is checkpointed
         self._clock = time.perf_counter()
 
     @classmethod
@@ -413,11 +449,14 @@ class TrainingRun:
             checkpoint = read_checkpoint(out)
             state = RunState(**checkpoint["run"])
             try:
-                saved = saved_config(checkpoint)
+                saved, repaired = repaired_config(checkpoint, given or {})
             except ConfigError as e:  # a value refused since (e.g. --lr inf by a version that took it)
+                flag = _flag_of(e.name.removeprefix("checkpoint run_config."))
                 raise CheckpointError(f"{Path(out) / CHECKPOINT}: its saved settings are not valid ({e}); it "
-                                      "cannot be resumed (start a new run)") from None  # fmt: skip
+                                      f"cannot be resumed as it is: give {flag} again with a valid value, or start "
+                                      "a new run") from None  # fmt: skip
             cfg, changes = resume_config(saved, {**(given or {}), "out": str(out)}, state)
+            changes = repaired + changes
             refuse_inputs_among_outputs(out, input_paths(cfg))
             removed = remove_stale_temporaries(out)
             run = cls(cfg, load_inputs(cfg), callbacks, checkpoint, changes, lock=lock)
@@ -549,6 +588,11 @@ class TrainingRun:
         while self.state.phase != "done":
             phases[self.state.phase]()
             self.save_checkpoint()
+            # A round is logged after its checkpoint: a resumed run never logs it again (its steps are rounds,
+            # which the event stream's purge at the resumed epoch cannot drop).
+            for event in self._after_checkpoint:
+                self.notify(*event)
+            self._after_checkpoint = []
         return self.finish()
 
     def _start(self) -> None:
@@ -614,7 +658,7 @@ class TrainingRun:
             metrics["imitation_rmse_deg"],
         )  # fmt: skip
         scalars = {f"closed_loop/{k}": float(v) for k, v in metrics.items() if _is_number(v)}
-        self.notify("on_round_end", st.round, self.layer, scalars)
+        self._after_checkpoint.append(("on_round_end", st.round, self.layer, scalars))
         if st.round < cfg.aggregation.rounds:
             st.phase = "aggregate"
         else:

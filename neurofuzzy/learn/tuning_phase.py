@@ -138,7 +138,9 @@ class TuningPhase:
         if saved is not None:
             tuner.load_state_dict(saved)
         progress = TuningProgress(self.config.generations, initial=tuner.state.generation)
-        tuner.callbacks = [*self.callbacks, progress, _SaveEveryGeneration(tuner, save)]
+        # The checkpoint first: a generation is logged (TensorBoard) once it is saved, so a run killed in between
+        # and resumed never logs it twice (it may miss that one generation's points instead).
+        tuner.callbacks = [_SaveEveryGeneration(tuner, save), *self.callbacks, progress]
         try:
             result = tuner.run()
         finally:

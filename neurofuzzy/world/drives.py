@@ -50,6 +50,7 @@ from torch.utils.data import Dataset
 
 from neurofuzzy.atomic import atomic_path
 from neurofuzzy.safe_paths import same_file
+from neurofuzzy.world.heading_check import heading_mismatch
 from neurofuzzy.world.navigation import (
     DEFAULT_CONFIG,
     RobotConfig,
@@ -223,6 +224,9 @@ def _check_plausible(values: Mapping[str, np.ndarray], path: Path) -> None:
                 f"(|{column}| <= {bound} expected); drive files hold radians (design.md §4): was it written in "
                 f"degrees?"
             )
+    if (mismatch := heading_mismatch(values["x"], values["y"], values["theta"])) is not None:  # small degrees
+        raise DriveFileError(f"{_where(path, mismatch[0], 'theta')}: {mismatch[1]}; drive files hold radians "
+                             "(design.md §4): was it written in degrees?")  # fmt: skip
 
 
 def _extra_groups(frame: pd.DataFrame, path: Path) -> list[tuple[float, float, float]]:
