@@ -47,7 +47,7 @@ def replace_problem(path: str | os.PathLike) -> str | None:
     temporary file would turn it into a regular file (as root, ``/dev/full`` would become one)."""
     try:
         mode = os.stat(path).st_mode
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):  # nothing there (a file in the way is the folder's problem)
         return None
     except OSError as error:
         return f"cannot be examined ({error.strerror or error})"

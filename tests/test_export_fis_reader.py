@@ -206,3 +206,36 @@ def test_degenerate_numbers_and_binary_files_are_refused(tmp_path):
     (tmp_path / "binary.fis").write_bytes(b"\x80\x02\xff\x00 not text")
     with pytest.raises(FisFormatError, match=r"binary\.fis: \(file\): not a \.fis text file: byte 0 is not UTF-8"):
         read_fis(tmp_path / "binary.fis")
+
+
+@pytest.mark.parametrize("newline", [b"\n", b"\r\n"], ids=["LF", "CRLF"])
+def test_a_fis_saved_with_a_byte_order_mark_reads_as_without(tmp_path, capsys, newline):
+    """Windows Notepad saves UTF-8 with a byte-order mark (and CRLF); MATLAB reads such a file, so do we."""
+    from neurofuzzy import evaluate as evaluate_cli
+    from neurofuzzy.export.__main__ import main as export_main
+    from neurofuzzy.fuzzy.controller_file import PAPER_CONTROLLER_PATH, paper_controller
+    from neurofuzzy.world.scenarios import CANONICAL_PATH
+
+    assert export_main([str(PAPER_CONTROLLER_PATH), "--to", str(tmp_path / "x")]) == 0
+    plain = (tmp_path / "x" / "controller.fis").read_bytes()
+    (tmp_path / "bom.fis").write_bytes(b"\xef\xbb\xbf" + plain.replace(b"\n", newline))
+    layer = read_fis(tmp_path / "bom.fis", dtype=torch.float64)
+    without = read_fis(tmp_path / "x" / "controller.fis", dtype=torch.float64)
+    for key, value in without.state_dict().items():
+        assert torch.equal(layer.state_dict()[key], value), key
+    x = torch.tensor([[-30.0, 4.0], [10.0, 20.0], [0.0, 1.0]], dtype=torch.float64)
+    torch.testing.assert_close(layer(x), paper_controller(dtype=torch.float64)(x), rtol=1e-6, atol=1e-4)
+    capsys.readouterr()
+    assert export_main([str(tmp_path / "bom.fis"), "--to", str(tmp_path / "y")]) == 0
+    assert (tmp_path / "y" / "controller.fis").read_bytes() == plain  # written back without the mark
+    argv = ["--controller", str(tmp_path / "bom.fis"), "--scenarios", str(CANONICAL_PATH)]
+    assert evaluate_cli.main(argv) == 0 and "bom.fis" in capsys.readouterr().out
+
+
+def test_a_controller_json_with_a_byte_order_mark_reads(tmp_path):
+    from neurofuzzy.fuzzy.controller_file import PAPER_CONTROLLER_PATH, load_controller
+
+    (tmp_path / "bom.json").write_bytes(b"\xef\xbb\xbf" + PAPER_CONTROLLER_PATH.read_bytes().replace(b"\n", b"\r\n"))
+    back, paper = load_controller(tmp_path / "bom.json"), load_controller(PAPER_CONTROLLER_PATH)
+    for key, value in paper.state_dict().items():
+        assert torch.equal(back.state_dict()[key], value), key

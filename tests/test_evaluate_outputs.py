@@ -1,0 +1,103 @@
+"""evaluate.py as a careless user runs it: outputs that are FIFOs or links, a full disk, robot settings that make
+a run meaningless, a controller that is not the robot's. Each case: one line, exit code 2 (or 0 where the run is
+fine), and what is (not) on disk."""
+
+import errno
+import os
+import stat
+
+import numpy as np
+import pytest
+
+from neurofuzzy import evaluate as evaluate_cli
+from neurofuzzy.fuzzy.controller_file import save_controller
+from tests.test_reliability_data import GOOD_ROW, HEADER, assert_one_line, run, scenario_file, tree
+
+
+@pytest.fixture
+def suite(tmp_path):
+    return scenario_file(tmp_path, f"{HEADER}\na,{GOOD_ROW}\n", "suite.csv")
+
+
+@pytest.mark.parametrize("flag", ["--json", "--per-scenario"])
+def test_a_fifo_output_is_refused_before_the_evaluation_and_stays_a_fifo(tmp_path, capsys, suite, flag):
+    fifo = tmp_path / "out"
+    os.mkfifo(fifo)
+    before = tree(tmp_path)
+    code, out, err = run(evaluate_cli.main, ["--scenarios", suite, flag, fifo], capsys)
+    assert code == 2 and out == ""
+    assert_one_line(err, f"error: {flag}: {fifo} is a FIFO (named pipe), not a regular file")
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode) and tree(tmp_path) == before
+
+
+def test_a_json_symlink_is_followed_and_kept(tmp_path, capsys, suite):
+    (tmp_path / "real.json").write_text("old")
+    os.symlink("real.json", tmp_path / "m.json")
+    code, out, err = run(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
+    assert code == 0 and err == ""
+    assert (tmp_path / "m.json").is_symlink() and '"success_rate"' in (tmp_path / "real.json").read_text()
+
+
+def test_a_json_symlink_to_an_input_is_refused(tmp_path, capsys, suite):
+    os.symlink("suite.csv", tmp_path / "m.json")
+    before = tree(tmp_path)
+    code, out, err = run(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
+    assert code == 2 and out == ""
+    assert_one_line(err, "--json", "is also an input", "it would be overwritten")
+    assert tree(tmp_path) == before
+
+
+def test_a_full_disk_is_one_line_naming_the_json_and_leaves_the_old_file(tmp_path, capsys, suite, monkeypatch):
+    (tmp_path / "m.json").write_text("old")
+
+    def enospc(fd):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", enospc)
+    code, out, err = run(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
+    assert code == 2 and "expert" not in out
+    assert_one_line(err, f"cannot write the results: {tmp_path / 'm.json'}: No space left on device; nothing was written")
+    assert ".tmp" not in err
+    assert (tmp_path / "m.json").read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "m.json", "suite.csv"]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--robot-dt", "1e9"], "--robot-dt: a step of speed * dt = 1e+09 units is more than half the goal tolerance"),
+        (["--robot-speed", "20"], "--robot-speed: a step of speed * dt = 2 units is more than half the goal tolerance"),
+        (["--robot-goal-tolerance", "0.1"], "--robot-goal-tolerance: a step of speed * dt = 0.1 units is more than"),
+        (["--robot-phi-max-deg", "90"], "--robot-phi-max-deg: must be < 90, got 90.0"),
+        (["--robot-phi-max-deg", "0"], "--robot-phi-max-deg: must be > 0, got 0.0"),
+        (["--robot-speed", "0"], "--robot-speed: must be > 0, got 0.0"),
+        (["--robot-dt", "-0.1"], "--robot-dt: must be > 0, got -0.1"),
+        (["--robot-max-steps", "0"], "--robot-max-steps: must be >= 1, got 0"),
+    ],
+)
+def test_robot_settings_that_make_a_run_meaningless_are_refused_naming_the_option(tmp_path, capsys, suite, argv,
+                                                                                  message):  # fmt: skip
+    code, out, err = run(evaluate_cli.main, ["--controller", "expert", "--scenarios", suite, *argv,
+                                             "--json", tmp_path / "m.json"], capsys)  # fmt: skip
+    assert code == 2 and out == ""
+    assert_one_line(err, message)
+    assert not (tmp_path / "m.json").exists()
+
+
+def test_a_step_of_exactly_half_the_goal_tolerance_runs(capsys, suite):
+    code, out, err = run(evaluate_cli.main, ["--controller", "expert", "--scenarios", suite, "--robot-speed", "5"],
+                         capsys)  # fmt: skip
+    assert code == 0 and "expert" in out and err == ""
+
+
+def test_a_three_input_estimator_is_one_line_saying_what_the_robot_needs(tmp_path, capsys, suite):
+    from neurofuzzy.estimator import ANFISRegressor
+
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(60, 3))
+    model = ANFISRegressor(n_terms=2, epochs=1).fit(x, x.sum(1))
+    save_controller(model.layer_, tmp_path / "est.json")
+    code, out, err = run(evaluate_cli.main, ["--controller", tmp_path / "est.json", "--scenarios", suite], capsys)
+    assert code == 2 and out == ""
+    assert_one_line(err, f"{tmp_path / 'est.json'}: inputs: the controller has 3 inputs where the robot's needs 2 "
+                    "(theta_obs deg, d_obs units)")  # fmt: skip
