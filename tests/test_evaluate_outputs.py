@@ -56,7 +56,8 @@ def test_a_full_disk_is_one_line_naming_the_json_and_leaves_the_old_file(tmp_pat
     monkeypatch.setattr(os, "fsync", enospc)
     code, out, err = run(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
     assert code == 2 and "expert" not in out
-    assert_one_line(err, f"cannot write the results: {tmp_path / 'm.json'}: No space left on device; nothing was written")
+    assert_one_line(err, f"cannot write the results: {tmp_path / 'm.json'}: No space left on device; nothing was "
+                    "written")  # fmt: skip
     assert ".tmp" not in err
     assert (tmp_path / "m.json").read_text() == "old" and sorted(p.name for p in tmp_path.iterdir()) == [
         "m.json", "suite.csv"]  # fmt: skip

@@ -27,8 +27,11 @@ def test_small_headings_in_degrees_are_refused_naming_file_row_and_column(tmp_pa
     frame["theta"] = np.degrees(frame["theta"])
     assert frame["theta"].abs().max() < 2 * math.pi  # the unit check alone lets it pass
     frame.to_csv(tmp_path / "deg.csv", index=False)
-    with pytest.raises(DriveFileError, match=r"deg\.csv: row \d+ \(line \d+\), column 'theta': the heading .* "
-                                             r"disagrees with the direction of travel .* read as degrees"):
+    with pytest.raises(
+        DriveFileError,
+        match=r"deg\.csv: row \d+ \(line \d+\), column 'theta': the heading .* "
+        r"disagrees with the direction of travel .* read as degrees",
+    ):
         read_drive(tmp_path / "deg.csv")
     code, out, err = run(drives_cli.main, [tmp_path / "deg.csv"], capsys)
     assert code == 2 and out == ""
