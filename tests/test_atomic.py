@@ -115,3 +115,15 @@ def test_the_pre_checks_follow_the_same_policy(tmp_path):
     assert output_file_problem(tmp_path / "link") is None and replace_problem(tmp_path / "missing") is None
     assert input_among(tmp_path / "link", [tmp_path / "other", tmp_path / "real"]) == tmp_path / "real"
     assert input_among(tmp_path / "missing", [tmp_path / "real"]) is None
+
+
+def test_the_scenario_generator_reports_a_fifo_out_in_one_line(tmp_path, capsys):
+    from neurofuzzy.world.scenarios import main
+
+    os.mkfifo(tmp_path / "s.csv")
+    with pytest.raises(SystemExit) as info:
+        main(["--out", str(tmp_path / "s.csv"), "--n", "2"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and err.count("\n") == 1
+    assert f"error: --out {tmp_path / 's.csv'}: is a FIFO (named pipe), not a regular file" in err
+    assert stat.S_ISFIFO(os.stat(tmp_path / "s.csv").st_mode)

@@ -192,7 +192,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Path]:
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     torch.set_num_threads(min(2, torch.get_num_threads()))
-    paths = make_paper_figures(a.out, a.controller, runs_dir=a.runs, dpi=a.dpi)
+    try:
+        paths = make_paper_figures(a.out, a.controller, runs_dir=a.runs, dpi=a.dpi)
+    except OSError as e:  # an output that cannot be written (neurofuzzy.atomic names it): one line
+        ap.exit(2, f"{ap.prog}: error: {e}\n")
     for name, path in paths.items():
         print(f"{name:32s} {path}")
     return paths

@@ -548,7 +548,10 @@ def main(argv: Sequence[str] | None = None) -> None:
         s = generate_cluttered(a.n, a.seed, prefix=prefix)
     else:
         s = generate_scenarios(a.n, a.seed, prefix=a.prefix if a.prefix is not None else Path(a.out).stem + "-")
-    save_scenarios(s, a.out)
+    try:
+        save_scenarios(s, a.out)
+    except OSError as e:  # the output policy of neurofuzzy.atomic: a folder, FIFO or full disk is one line
+        ap.exit(2, f"{ap.prog}: error: --out {e}\n")
     print(f"wrote {len(s)} scenario(s) to {a.out}")
 
 
