@@ -16,8 +16,10 @@ controllers), --plots writes workspace figures (PNG) of the first scenarios with
 training drive, after training, memberships, singletons) into --out, with the tuned controller given by
 --controller (default: the newest runs/*/controller.json under the current directory).
 A path may name a file of the shipped data as shipped:NAME (shipped:scenarios/test.csv = data/scenarios/test.csv).
-Every output (--json, --per-scenario, --plots, --out) is checked before the evaluation runs; a bad input or output
-is one line and exit code 2. A figure's file name comes from its scenario id made safe and unique, inside --plots.
+Every output (--json, --per-scenario, --plots, --out) is checked before the evaluation runs (a folder, FIFO or
+device given as a file, an output that is one of the inputs, also through a link); a bad input or output, or
+robot settings that make a run meaningless (a step speed * dt beyond half the goal tolerance), is one line and exit
+code 2. A figure's file name comes from its scenario id made safe and unique, inside --plots.
 """
 
 from __future__ import annotations
@@ -105,7 +107,8 @@ def load_robot_controller(path: Path) -> FuzzyLayer:
     (theta_obs deg, d_obs units) and one output (theta_rep deg).
 
     Raises:
-        ControllerFileError, FisFormatError: the file cannot be read, or the ``.fis`` is not a robot controller.
+        ControllerFileError, FisFormatError: the file cannot be read, or it is not a robot controller (other than
+            2 inputs and 1 output: a three-input ``ANFISRegressor`` saved with ``save_controller``, say).
     """
     fis = path.suffix.lower() == ".fis"
     layer = read_fis(path, dtype=DTYPE) if fis else load_controller(path, dtype=DTYPE)
