@@ -146,4 +146,4 @@ def test_a_fis_that_is_not_a_robot_controller_is_one_line(tmp_path, capsys):
         evaluate(["--controller", str(tmp_path / "three.fis"), "--scenarios", canonical])
     err = capsys.readouterr().err
     assert stop.value.code == 2 and err.count("\n") == 1
-    assert "three.fis" in err and "a robot controller has 2 inputs" in err and "this file has 3 and 1" in err
+    assert "three.fis" in err and "the controller has 3 inputs where the robot's needs 2 (theta_obs deg, d_obs" in err
