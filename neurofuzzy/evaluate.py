@@ -16,13 +16,16 @@ controllers), --plots writes workspace figures (PNG) of the first scenarios with
 training drive, after training, memberships, singletons) into --out, with the tuned controller given by
 --controller (default: the newest runs/*/controller.json under the current directory).
 A path may name a file of the shipped data as shipped:NAME (shipped:scenarios/test.csv = data/scenarios/test.csv).
-Every output (--json, --per-scenario, --plots, --out) is checked before the evaluation runs; a bad input or output
-is one line and exit code 2. A figure's file name comes from its scenario id made safe and unique, inside --plots.
+Every output (--json, --per-scenario, --plots, --out) is checked before the evaluation runs (a folder, FIFO or
+device given as a file, an output that is one of the inputs, also through a link); a bad input or output, or
+robot settings that make a run meaningless (a step speed * dt beyond half the goal tolerance), is one line and exit
+code 2. A figure's file name comes from its scenario id made safe and unique, inside --plots.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -35,7 +38,13 @@ from neurofuzzy.export.fis import FisFormatError, read_fis
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, load_controller, paper_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report, report_markdown
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
-from neurofuzzy.safe_paths import confined_path, output_file_problem, output_folder_problem, unique_file_names
+from neurofuzzy.safe_paths import (
+    confined_path,
+    input_among,
+    output_file_problem,
+    output_folder_problem,
+    unique_file_names,
+)
 from neurofuzzy.settings import ConfigError, add_arguments, find_setting, given_settings, replace_settings, section
 from neurofuzzy.shipped import SHIPPED, resolve_path
 from neurofuzzy.world.drives import DriveFileError
@@ -80,8 +89,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--plots", metavar="DIR", help="write workspace figures (PNG) into this folder")
     ap.add_argument("--n-plots", type=int, default=N_PLOTS, help="suite scenarios to plot (default: %(default)s)")
     ap.add_argument("--paper", action="store_true", help="redraw the paper's Figs. 7-12 (canonical scenario)")
-    ap.add_argument("--interpretability", action="store_true",
-                    help="also print each controller's interpretability report (order, coverage, similarity)")
+    ap.add_argument(
+        "--interpretability",
+        action="store_true",
+        help="also print each controller's interpretability report (order, coverage, similarity)",
+    )
     ap.add_argument("--out", default=str(PAPER_FIGURES), metavar="DIR", help="--paper folder (default: %(default)s)")
     return ap
 
@@ -95,14 +107,17 @@ def load_robot_controller(path: Path) -> FuzzyLayer:
     (theta_obs deg, d_obs units) and one output (theta_rep deg).
 
     Raises:
-        ControllerFileError, FisFormatError: the file cannot be read, or the ``.fis`` is not a robot controller.
+        ControllerFileError, FisFormatError: the file cannot be read, or it is not a robot controller (other than
+            2 inputs and 1 output: a three-input ``ANFISRegressor`` saved with ``save_controller``, say).
     """
-    if path.suffix.lower() != ".fis":
-        return load_controller(path, dtype=DTYPE)
-    layer = read_fis(path, dtype=DTYPE)
-    if (layer.n_inputs, layer.n_outputs) != (2, 1):
-        raise FisFormatError(path, None, f"a robot controller has 2 inputs (theta_obs deg, d_obs units) and 1 output "
-                             f"(theta_rep deg); this file has {layer.n_inputs} and {layer.n_outputs}")  # fmt: skip
+    fis = path.suffix.lower() == ".fis"
+    layer = read_fis(path, dtype=DTYPE) if fis else load_controller(path, dtype=DTYPE)
+    n_in, n_out = getattr(layer, "n_inputs", None), getattr(layer, "n_outputs", None)
+    wrong = [f"{n_in} inputs where the robot's needs 2 (theta_obs deg, d_obs units)"] if n_in != 2 else []
+    wrong += [f"{n_out} outputs where the robot's needs 1 (theta_rep deg)"] if n_out != 1 else []
+    if wrong:
+        problem = f"the controller has {' and '.join(wrong)}"
+        raise FisFormatError(path, None, problem) if fis else ControllerFileError(path, "inputs", problem)
     return layer
 
 
@@ -117,19 +132,14 @@ def output_problems(a: argparse.Namespace) -> list[str]:
         outputs = [("--json", a.json, output_file_problem), ("--per-scenario", a.per_scenario, output_file_problem),
                    ("--plots", a.plots, output_folder_problem)]  # fmt: skip
     problems = [f"{flag}: {why}" for flag, value, check in outputs if value and (why := check(value)) is not None]
-    inputs = [a.scenarios, *(c for c in a.controller if c != "expert")]
+    inputs = {}
+    for given in [a.scenarios, *(c for c in a.controller if c != "expert")]:
+        with contextlib.suppress(OSError):  # a shipped name that does not exist is reported when it is read
+            inputs[resolve_path(given)] = given
     for flag, value, _ in outputs:
-        for given in inputs:
-            if value and _same_file(value, given):
-                problems.append(f"{flag}: {value} is also an input ({given}); it would be overwritten")
+        if value and (given := input_among(value, inputs)) is not None:
+            problems.append(f"{flag}: {value} is also an input ({inputs[given]}); it would be overwritten")
     return problems
-
-
-def _same_file(output: str, given: str) -> bool:
-    try:
-        return Path(output).exists() and Path(output).samefile(resolve_path(given))
-    except OSError:
-        return False
 
 
 def evaluate(argv: Sequence[str] | None = None) -> list[dict]:

@@ -43,6 +43,7 @@ import torch
 
 from neurofuzzy.atomic import atomic_path
 from neurofuzzy.world.drive_scans import read_scan_file, scan_path, write_scan_file
+from neurofuzzy.world.heading_check import heading_mismatch
 from neurofuzzy.world.laser_scan import LaserScan
 from neurofuzzy.world.scene import Scene
 from neurofuzzy.world.table_files import MAGNITUDE_LIMIT, MAGNITUDE_TEXT, delimiter_problem, not_a_regular_file, plain
@@ -264,6 +265,9 @@ def _check_plausible(values: Mapping[str, np.ndarray], path: Path) -> None:
     if LIMIT_COLUMN in values and (row := _first(values[LIMIT_COLUMN] <= 0)) is not None:
         raise DriveFileError(f"{_where(path, row, LIMIT_COLUMN)}: the steering limit must be > 0 rad, got "
                              f"{plain(values[LIMIT_COLUMN][row])}")  # fmt: skip
+    if (mismatch := heading_mismatch(values["x"], values["y"], values["theta"])) is not None:  # small degrees
+        raise DriveFileError(f"{_where(path, mismatch[0], 'theta')}: {mismatch[1]}; drive files hold radians "
+                             "(design.md §4): was it written in degrees?")  # fmt: skip
 
 
 def _extra_groups(frame: pd.DataFrame, path: Path) -> list[tuple[float, float, float]]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from neurofuzzy.safe_paths import same_file
 from neurofuzzy.world.demonstrations import (
     BEYOND_LIMIT_WARN_SHARE,
     DemonstrationSet,
@@ -74,7 +75,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     for _, line in data.summary.notes():
         print(line)
     if args.samples:
-        print(f"wrote {write_samples(data, args.samples)}")
+        if any(same_file(args.samples, path) for path in drive_paths(args.data)):
+            parser.exit(2, f"error: --samples {args.samples} is a drive file it reads; it would be overwritten\n")
+        try:
+            print(f"wrote {write_samples(data, args.samples)}")
+        except OSError as error:  # the output policy of neurofuzzy.atomic: one line naming --samples
+            parser.exit(2, f"error: --samples {error}\n")
     return 0
 
 
