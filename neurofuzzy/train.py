@@ -10,6 +10,8 @@ data/paper_controller.json), rules.md, rules.csv, controller.fis, controller.fll
 train.log and TensorBoard event files, and .lock (a run holds it while it uses the folder: a second run there
 is refused). Every option below is a setting of neurofuzzy.learn.config.RunConfig.
 Errors in the input, the options or the run folder, and a stop on a non-finite number, are one line; exit code 2.
+A controller that still collides on a validation scenario is said on the last line (and in metrics.json,
+validation.collisions); with --require-safe the exit code is then 3.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from pathlib import Path
 
 from neurofuzzy.learn.config import RunConfig
 from neurofuzzy.learn.pipeline import OptionError, TrainingRun, TrainingStoppedError, refuse_unused, summary_table
+from neurofuzzy.learn.safety_phase import UNSAFE_EXIT, unsafe_line
 from neurofuzzy.settings import ConfigError, add_arguments, find_setting, given_settings, replace_settings
 from neurofuzzy.views.progress import ProgressBar, progress_for
 
@@ -158,6 +161,12 @@ def _run(run: TrainingRun, progress: object, prog: str, fail: Callable[[str], in
     print()
     print(summary_table(metrics))
     print(f"\nbest round {metrics['best_round']}; {metrics['elapsed_s']:.0f} s; wrote {out}{os.sep}controller.json")
+    warning = unsafe_line(metrics["validation"]) if metrics.get("validation") else ""
+    if warning:  # the last line: an unsafe controller is never silent
+        logging.getLogger("neurofuzzy.train").warning("%s", warning, extra={"file_only": True})
+        print(warning)
+        if run.cfg.safety.require_safe:
+            return UNSAFE_EXIT
     return 0
 
 

@@ -41,6 +41,13 @@ MIN_GAP_FRACTION = 0.25
 #: :class:`PartitionConstraints`). A lower bound of 0.76 (crossing 0.3) was tried and lost closed-loop safety on
 #: the validation suite (docs/interpretability.md).
 WIDTH_FACTORS = (0.5, 1.5)
+#: Every pair of neighbours crosses at least this high: the sum of their widths is kept >= d / sqrt(2 ln(1/c)),
+#: the shortfall given to the term with the farther far neighbour (so a narrow term, d_obs's S, is not widened
+#: by it; :meth:`PartitionConstraints.width_bounds`), hence the
+#: coverage (the smallest largest membership over the universe) is at least this. Raising the per-term lower
+#: factor to 1/sqrt(2) instead (the same floor, every term at least 0.3 x its farther gap) widened d_obs's M and
+#: cost closed-loop safety on the validation suites (docs/interpretability.md).
+MIN_CROSSING = 0.25
 
 
 @dataclass(frozen=True)
@@ -53,10 +60,15 @@ class PartitionConstraints:
       its neighbouring centres (an end term has one), ``k = factor * crossing_width(1, 0.5)`` for the two
       :data:`WIDTH_FACTORS`; where that interval is empty (neighbouring gaps differ more than 3 times) the lower
       bound wins, so the partition never opens a hole;
-    - every width is at least the layer's ``width_floor``.
+    - every width is at least the layer's ``width_floor``;
+    - every pair of neighbours d apart has widths summing to at least ``pair_sum * d`` (``pair_sum`` =
+      1 / sqrt(2 ln(1 / min_crossing))): where the two lower bounds above sum to less, the lower bound of the
+      term whose farther neighbour is farther is raised by the shortfall (half each on a tie; this wins over
+      the upper bound), so every pair crosses at ``min_crossing`` or higher and a narrow term beside a wide one
+      (d_obs's S beside M) is not widened.
 
-    Two neighbours d apart cross at exp(-d^2 / (2 (b_i + b_j)^2)): at least 0.0625 always (both widths >= k_lo d),
-    at most 0.735 wherever the upper bounds hold.
+    Two neighbours d apart cross at exp(-d^2 / (2 (b_i + b_j)^2)): at least ``min_crossing`` always, at most
+    0.735 wherever the upper bounds hold.
     """
 
     lo: float
@@ -64,13 +76,15 @@ class PartitionConstraints:
     min_gap: float
     k_lo: float
     k_hi: float
+    pair_sum: float = 0.0
 
     @staticmethod
-    def for_universe(lo: float, hi: float, n_terms: int) -> PartitionConstraints:
+    def for_universe(lo: float, hi: float, n_terms: int, min_crossing: float = MIN_CROSSING) -> PartitionConstraints:
         """The constraints of T = ``n_terms`` terms on ``[lo, hi]`` with this module's constants."""
         spacing = (hi - lo) / max(n_terms - 1, 1)
         k_lo, k_hi = (f * crossing_width(1.0, 0.5) for f in WIDTH_FACTORS)
-        return PartitionConstraints(float(lo), float(hi), MIN_GAP_FRACTION * spacing, k_lo, k_hi)
+        pair_sum = 1.0 / math.sqrt(2.0 * math.log(1.0 / min_crossing)) if min_crossing > 0 else 0.0
+        return PartitionConstraints(float(lo), float(hi), MIN_GAP_FRACTION * spacing, k_lo, k_hi, pair_sum)
 
     def width_bounds(self, centres: torch.Tensor, width_floor: float) -> tuple[torch.Tensor, torch.Tensor]:
         """Lowest and highest allowed width of each of ``(..., T)`` ordered centres' terms, ``(..., T)`` each."""
@@ -81,6 +95,17 @@ class PartitionConstraints:
         farther = torch.maximum(left, right)
         far = torch.where(torch.isinf(farther), near, farther)  # an end term has one neighbour
         lower = (self.k_lo * far).clamp(min=width_floor)
+        if self.pair_sum > 0:
+            # The pair floor as box bounds (so that the projection stays a clip): a pair's shortfall below
+            # pair_sum * gap, counted on the two lower bounds, raises the lower bound of the term with the farther
+            # far neighbour (half each on a tie); a term in two pairs keeps the larger requirement.
+            deficit = (self.pair_sum * gaps - lower[..., :-1] - lower[..., 1:]).clamp(min=0)  # (..., T-1)
+            f_left, f_right = far[..., :-1], far[..., 1:]
+            share = torch.where(f_left > f_right, 1.0, torch.where(f_left < f_right, 0.0, 0.5)).to(deficit)
+            zero = torch.zeros_like(deficit[..., :1])
+            to_left = torch.cat([deficit * share, zero], dim=-1)  # (..., T): raise of term i from pair (i, i+1)
+            to_right = torch.cat([zero, deficit * (1 - share)], dim=-1)  # ... from pair (i-1, i)
+            lower = lower + torch.maximum(to_left, to_right)
         return lower, torch.maximum(self.k_hi * near, lower)
 
 
@@ -94,7 +119,8 @@ def project_partition_(
     would need an isotonic regression, but cheap, batched and idempotent): the end centres are set to the
     universe's edges, each interior centre is clipped to the box its gaps leave and then pushed right of its
     left neighbour by ``min_gap`` (one left-to-right pass suffices, because the box keeps room for the gaps to
-    its right); then each width is clipped to the bounds its new neighbours give (:class:`PartitionConstraints`).
+    its right); then each width is clipped to the bounds its new neighbours give (:class:`PartitionConstraints`;
+    the pair floor is part of those bounds, so the whole projection is a clip and idempotent).
     """
     n = centres.shape[-1]
     widths.clamp_(min=width_floor)
@@ -248,7 +274,9 @@ class SharedTermLayer(nn.Module):
 
     @torch.no_grad()
     def constrain_(self) -> None:
-        """Width floor, and (``constrained``) the strong partition of every input, in place."""
+        """Width floor, singletons inside the output universe (:func:`singleton_bounds`), and
+        (``constrained``) the strong partition of every input, in place."""
+        clamp_singletons_(self, self.singletons)
         self.term_widths.clamp_(min=self.width_floor)
         if self.term_slopes is not None:
             self.term_slopes.clamp_(min=SLOPE_FLOOR)
@@ -329,6 +357,8 @@ class SharedTermLayer(nn.Module):
         t = self.offsets[-1]
         centres, widths = theta[:, :t].clone(), theta[:, t : 2 * t].clone()
         widths.clamp_(min=self.width_floor)
+        if self.order == 0:
+            clamp_singletons_(self, theta[:, 2 * t :])
         if self.constrained:
             self.project_terms_(centres, widths)
         theta[:, :t], theta[:, t : 2 * t] = centres, widths
@@ -362,9 +392,30 @@ def eq17_gradients(
     return layer.sum_over_terms(d_a), layer.sum_over_terms(d_b), d_c
 
 
+def singleton_bounds(layer: torch.nn.Module) -> tuple[float, float] | None:
+    """The output universe ``(lo, hi)`` (output unit) a zero-order layer's singletons are kept in: its rule
+    base's (±135° for Table 1), so that every consequent still reads as one of the output labels; None for a
+    layer without a rule base or with linear consequents."""
+    rb = getattr(layer, "rulebase", None)
+    if rb is None or getattr(layer, "order", 0) != 0:
+        return None
+    return float(rb.output_universe[0]), float(rb.output_universe[1])
+
+
+@torch.no_grad()
+def clamp_singletons_(layer: torch.nn.Module, singletons: torch.Tensor) -> None:
+    """Clip ``singletons`` (any shape; the layer's own or a tuner's candidates) into :func:`singleton_bounds`
+    of ``layer``, in place; nothing for a layer without bounds."""
+    bounds = singleton_bounds(layer)
+    if bounds is not None:
+        singletons.clamp_(*bounds)
+
+
 def constrain_(layer: FuzzyLayer) -> None:
-    """After an update: the width floor (per-rule layer), or the width floor and the partition (shared)."""
+    """After an update: the width floor and the singletons in the output universe (per-rule layer), or those
+    and the partition (shared)."""
     if isinstance(layer, SharedTermLayer):
         layer.constrain_()
     else:
         layer.clamp_widths_()
+        clamp_singletons_(layer, layer.singletons.data)

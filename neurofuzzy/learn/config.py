@@ -12,6 +12,7 @@ section          class                                               what it set
 ``validation``   :class:`ValidationConfig`                           held-out drives, validation suite, ranking
 ``robot``        :class:`~neurofuzzy.world.navigation.RobotConfig`   the robot and its navigation law
 ``tune``         :class:`~neurofuzzy.learn.tuning_phase.TuningSettings`  closed-loop tuning (CMA-ES), no expert
+``safety``       :class:`~neurofuzzy.learn.safety_phase.SafetySettings`  safety tuning of an unsafe kept controller
 ===============  ==================================================  ============================================
 
 ``train.py``'s options are made from this tree (``--lr`` is ``train.lr``, ``--robot-speed`` is ``robot.speed``),
@@ -29,6 +30,7 @@ from typing import Literal
 import torch
 
 from neurofuzzy.devices import device_problem
+from neurofuzzy.learn.safety_phase import SafetySettings
 from neurofuzzy.learn.training import TrainConfig
 from neurofuzzy.learn.tuning_phase import TuningSettings
 from neurofuzzy.settings import check_fields, markdown_tables, section, setting
@@ -108,9 +110,10 @@ class ValidationConfig:
 
     fraction: float = setting(0.2, "share of the drives held out for validation (whole drives)", "1",
                               flag="--validation-fraction", exclusive_minimum=0, exclusive_maximum=1)  # fmt: skip
-    scenarios: str = setting(f"{SHIPPED}scenarios/validation.csv,{SHIPPED}scenarios/cluttered-validation.csv",
-                             "closed-loop validation suites (comma-separated, one obstacle and cluttered); the "
-                             "round kept is the one that does best on them", flag="--validation-scenarios",
+    scenarios: str = setting(f"{SHIPPED}scenarios/validation.csv,{SHIPPED}scenarios/cluttered-validation.csv,"
+                             f"{SHIPPED}scenarios/stress-validation.csv",
+                             "closed-loop validation suites (comma-separated: one obstacle, cluttered, stress); "
+                             "the round kept is the one that does best on them", flag="--validation-scenarios",
                              metavar="PATHS")
     clearance_target: float = setting(1.0, "rounds are ranked by fewest collisions, most successes, then the "
                                       "worst clearance up to this, then SPL", "units")  # fmt: skip
@@ -139,6 +142,8 @@ class RunConfig:
     robot: RobotConfig = section(RobotConfig, "the robot and its navigation law", flag_prefix="robot-")
     tune: TuningSettings = section(TuningSettings, "closed-loop tuning after the fit and aggregation (docs/tuning.md)",
                                    flag_prefix="tune-")  # fmt: skip
+    safety: SafetySettings = section(SafetySettings, "no silent unsafe controller: safety tuning when the kept "
+                                     "controller collides on validation (docs/tuning.md)")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)

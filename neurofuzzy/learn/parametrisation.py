@@ -39,7 +39,7 @@ import torch
 from torch import nn
 
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
-from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer, singleton_bounds
 from neurofuzzy.learn.population import PopulationController, TSPopulation
 
 
@@ -150,7 +150,8 @@ class PerRuleParametrisation(RuleParametrisation):
     =============  =========================================================================================
 
     So σ = 0.1 moves a theta_obs centre by about 1.6°, a d_obs centre by 0.8 units and a singleton by 1.6°.
-    ``project`` raises every width to the layer's ``width_floor`` (the same floor the gradient trainers apply).
+    ``project`` raises every width to the layer's ``width_floor`` and clips every singleton into the output
+    universe (:func:`~neurofuzzy.fuzzy.shared_layer.singleton_bounds`), as the gradient trainers do.
 
     Args:
         layer: the layer to tune; :meth:`load` writes into it.
@@ -194,6 +195,11 @@ class PerRuleParametrisation(RuleParametrisation):
         widths = theta[:, n * m : 2 * n * m]  # a view: scaled widths
         floor = self.width_floor / self.scale[n * m : 2 * n * m]
         widths.copy_(torch.maximum(widths, floor))
+        bounds = singleton_bounds(self.layer)
+        if bounds is not None:  # the output universe, as the gradient trainers keep it (constrain_)
+            singletons = theta[:, 2 * n * m :]  # a view: scaled singletons
+            scale = self.scale[2 * n * m :]
+            singletons.copy_(torch.minimum(torch.maximum(singletons, bounds[0] / scale), bounds[1] / scale))
         return theta
 
     def to_rules(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -213,7 +219,8 @@ class SharedTermParametrisation(RuleParametrisation):
 
     θ = ``layer.flat_parameters()`` = [term centres (T), term widths (T), singletons (N·K)], each divided by its
     scale, chosen as in :class:`PerRuleParametrisation` (a term of input m has input m's scale), so that one σ
-    means the same move in either layout. ``project`` is ``layer.project_``: the width floor and, for a
+    means the same move in either layout. ``project`` is ``layer.project_``: the width floor, the singletons in
+    the output universe and, for a
     constrained layer, the strong partition of every input (end terms at the universe edges, ordered centres,
     neighbours crossing), so every candidate driven is a controller the layer itself could hold.
     ``to_rules`` is ``layer.expand`` (the shared terms gathered per rule).

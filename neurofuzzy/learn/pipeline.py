@@ -62,6 +62,7 @@ from neurofuzzy.learn.run_folder import (
     refuse_other_outputs,
     remove_stale_temporaries,
 )
+from neurofuzzy.learn.safety_phase import SafetyPhase, validation_collisions
 from neurofuzzy.learn.training import NumericalError, Trainer, TrainingData, TrainingDataError, evaluate_loss
 from neurofuzzy.learn.tuning_phase import TuningPhase
 from neurofuzzy.settings import (
@@ -122,6 +123,9 @@ class RunState:
     tuner: dict[str, Any] | None = None  # the tuning phase's state (CMA-ES included), after every generation
     tuned: dict[str, Any] = field(default_factory=dict)  # the tuned controller's validation metrics
     numerical_stop: dict[str, Any] | None = None  # where and why the run stopped on a non-finite number
+    safety: dict[str, Any] | None = None  # the safety phase's state, after every generation
+    validation: dict[str, Any] = field(default_factory=dict)  # the final controller's validation collisions
+    safe: dict[str, Any] = field(default_factory=dict)  # the safety-tuned controller's validation metrics
 
 
 @dataclass
@@ -135,7 +139,7 @@ class RunInputs:
     aggregation_scenarios: Scenarios  # the training drives' own scenarios, then the aggregation suite
     validation_scenarios: Scenarios
     start: FuzzyLayer  # the untrained controller (Table 1, in the layout of cfg.controller)
-    tuning_scenarios: Scenarios | None = None  # the suite the tuning candidates drive (--tune cmaes only)
+    tuning_scenarios: Scenarios | None = None  # the suites tuning candidates drive (--tune cmaes, safety tuning)
 
 
 def _training_data(demos: DemonstrationSet, cfg: RunConfig) -> TrainingData:
@@ -200,7 +204,7 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
         validation_scenarios=load_suites(_paths(cfg.validation.scenarios)).to(device=device, dtype=dtype),
         start=build_controller(cfg.controller.terms, cfg.controller.constraints, dtype=dtype, device=device),
         tuning_scenarios=load_suites(_paths(cfg.tune.scenarios)).to(device=device)
-        if cfg.tune.method != "none" else None,
+        if cfg.tune.method != "none" or cfg.safety.tuning else None,
     )  # fmt: skip
 
 
@@ -530,7 +534,8 @@ class TrainingRun:
             self._log_resume()
         else:
             self._start()
-        phases = {"fit": self._fit, "evaluate": self._evaluate, "aggregate": self._aggregate, "tune": self._tune}
+        phases = {"fit": self._fit, "evaluate": self._evaluate, "aggregate": self._aggregate, "tune": self._tune,
+                  "safety": self._safety}  # fmt: skip
         while self.state.phase != "done":
             phases[self.state.phase]()
             self.save_checkpoint()
@@ -603,7 +608,7 @@ class TrainingRun:
         if st.round < cfg.aggregation.rounds:
             st.phase = "aggregate"
         else:
-            st.phase = "tune" if cfg.tune.method != "none" else "done"
+            st.phase = "tune" if cfg.tune.method != "none" else "safety"
 
     def _aggregate(self) -> None:
         st, cfg = self.state, self.cfg
@@ -643,11 +648,60 @@ class TrainingRun:
                     "stopped": result.stopped, "validation_cost": result.validation["cost"],
                     "sigma": settings.sigma, "parameters": phase.param.dim}  # fmt: skip
         st.best_parameters = self._parameters()
+        st.phase = "safety"
         log.info(
             "tuned %d parameters (%s, best generation %d of %d) on the validation suite: success %.1f%%, "
             "collision %.1f%%, SPL %.3f", phase.param.dim, result.stopped, result.generation, result.generations,
             100 * metrics["success_rate"], 100 * metrics["collision_rate"], metrics["spl"],
         )  # fmt: skip
+
+    def _simulated_runs(self) -> int:
+        """Scenario runs (one robot, one scenario, to its end) the run has simulated: the validation suite per
+        round, the aggregation scenarios per aggregation, the tuning candidates and their validation."""
+        st, cfg = self.state, self.cfg
+        runs = len(self.inputs.validation_scenarios) * (len(st.rounds) + 1)  # + the start, measured "before"
+        runs += len(self.inputs.aggregation_scenarios) * (len(st.rounds) - 1)
+        if st.tuned:
+            n_tune = len(self.inputs.tuning_scenarios)
+            per_generation = cfg.tune.population * (min(cfg.tune.subset, n_tune) or n_tune)
+            runs += st.tuned["generations"] * (per_generation + 2 * len(self.inputs.validation_scenarios))
+        return runs
+
+    def _safety(self) -> None:
+        """No silent unsafe controller: if the kept controller collides on validation, tune it on the tuning
+        suites (:mod:`neurofuzzy.learn.safety_phase`), then drive validation again."""
+        st, cfg = self.state, self.cfg
+        self.layer.load_state_dict(st.best_parameters)
+        kept = st.tuned or st.rounds[st.best_round]
+        val = self.inputs.validation_scenarios
+        if kept["collision_rate"] == 0:
+            st.validation = {"collisions": 0, "scenarios": len(val), "ids": []}
+        else:
+            st.validation = validation_collisions(self.layer, val, cfg.robot)
+        st.validation["collisions_kept"] = st.validation["collisions"]
+        if st.validation["collisions"] and cfg.safety.tuning:
+            log.info("the kept controller collides in %d of %d validation scenarios: safety tuning on the tuning "
+                     "suites (%d scenarios)", st.validation["collisions"], len(val),
+                     len(self.inputs.tuning_scenarios))  # fmt: skip
+            phase = SafetyPhase(self.layer, cfg.safety, self.inputs.tuning_scenarios, cfg.robot, cfg.seed,
+                                margin=cfg.validation.clearance_target)  # fmt: skip
+
+            def save(state: dict[str, Any]) -> None:
+                st.safety = state
+                self.save_checkpoint()
+
+            summary = phase.run(st.safety, save, budget_runs=int(cfg.safety.budget * self._simulated_runs()))
+            metrics = self._measured()
+            st.safe = {**metrics, **summary}
+            st.best_parameters = self._parameters()
+            after = validation_collisions(self.layer, val, cfg.robot)
+            st.validation.update(collisions=after["collisions"], ids=after["ids"], safety_tuning=summary)
+            log.info(
+                "safety tuning (%s; %d generations, tuning-suite collisions %d -> %d): validation success %.1f%%, "
+                "collisions %d of %d, SPL %.3f", summary["stopped"], summary["generations"],
+                summary["tuning_collisions_before"], summary["tuning_collisions_after"],
+                100 * metrics["success_rate"], after["collisions"], len(val), metrics["spl"],
+            )  # fmt: skip
         st.phase = "done"
 
     def finish(self) -> dict[str, Any]:
@@ -661,7 +715,7 @@ class TrainingRun:
             raise TrainingStoppedError(f"the kept controller's {', '.join(bad)} are not finite; nothing was written "
                                   f"(the checkpoint in {self.out} is kept)")  # fmt: skip
         self.layer.load_state_dict(st.best_parameters)
-        best = st.tuned or st.rounds[st.best_round]
+        best = st.safe or st.tuned or st.rounds[st.best_round]
         after = {"imitation_rmse_deg": best["imitation_rmse_deg"], "closed_loop": {k: best[k] for k in METRIC_KEYS}}
         save_controller(self.layer, self.out / "controller.json")
         exports = self.export()
@@ -676,6 +730,7 @@ class TrainingRun:
             "elapsed_s": st.elapsed_s + time.perf_counter() - self._clock,
             "expert_labels": sum(len(a["targets"]) for a in st.aggregated),
             "tuning": st.tuned or None,
+            "validation": st.validation or None,
             "exports": sorted(exports),
             "interpretability": interpretability_report(self.layer),
         }

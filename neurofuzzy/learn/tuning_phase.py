@@ -48,8 +48,9 @@ class TuningSettings:
     method: Literal["none", "cmaes"] = setting("none", "closed-loop tuning after the fit and aggregation "
                                                "(cmaes: CMA-ES on the task cost, no expert)", flag="--tune",
                                                legacy="none")  # fmt: skip
-    scenarios: str = _tuned(f"{SHIPPED}scenarios/train.csv,{SHIPPED}scenarios/cluttered-train.csv",
-                            "scenario suites (comma-separated) the candidates drive", metavar="PATHS")
+    scenarios: str = setting(f"{SHIPPED}scenarios/train.csv,{SHIPPED}scenarios/cluttered-train.csv,"
+                             f"{SHIPPED}scenarios/stress-train.csv", "scenario suites (comma-separated) the "
+                             "candidates of --tune cmaes and of the safety tuning drive", metavar="PATHS")
     generations: int = _tuned(150, "CMA-ES generations at most", "generations", minimum=0)
     population: int = _tuned(16, "candidates per generation, simulated in one batch", "candidates", minimum=2)
     sigma: float = _tuned(0.0, "initial CMA-ES step size in theta units (theta = parameter / scale); 0: 0.15 after "

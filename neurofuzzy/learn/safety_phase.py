@@ -1,0 +1,227 @@
+"""No silent unsafe controller: closed-loop safety tuning of a run's kept controller, on the tuning suites.
+
+After the aggregation rounds (and ``--tune cmaes``) the run drives its kept controller through the validation
+suites. If it collides in any of them, the run does not stop there: it tunes that controller with CMA-ES
+(:class:`~neurofuzzy.learn.tuning.CMAESTuner`, the task cost of issue 11 with a heavier collision weight) on the
+**tuning suites** (``--tune-scenarios``: one obstacle, cluttered and stress training suites), never on
+validation, which stays the check it reports. The search works on a *working set*: every tuning scenario the
+controller collides in or passes closer than the clearance margin, plus a seeded sample of the others (so a fix
+of the hard cases is not paid for elsewhere); the best candidate on the working set is kept. Whenever it is
+collision-free there, it drives the whole tuning suites: collision-free there ends the phase, else the new
+collisions join the working set and the search restarts from it. A generation budget (``--safety-generations``,
+sized to keep the default run within its time target) ends it otherwise. The validation suites are then driven
+again and the run reports what they say (:func:`validation_collisions`): ``metrics.json`` ``validation``, the
+last line of ``train.py``, and with ``--require-safe`` exit status 3.
+
+Deterministic (seeded CMA-ES, seeded sample, a generation budget rather than a time budget), and resumable
+generation by generation: :meth:`SafetyPhase.run` takes the state :meth:`SafetyPhase.run` last handed to
+``save``.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from neurofuzzy.learn.parametrisation import Parametrisation, parametrisation_for
+from neurofuzzy.learn.population import simulate_population
+from neurofuzzy.learn.task_cost import TaskCost
+from neurofuzzy.learn.tuning import CMAESTuner, TuneConfig
+from neurofuzzy.settings import check_fields, setting
+from neurofuzzy.world.evaluation import run_controller
+from neurofuzzy.world.navigation import RobotConfig
+from neurofuzzy.world.scenarios import Scenarios
+from neurofuzzy.world.simulator import Outcome
+
+log = logging.getLogger("neurofuzzy.train")
+
+#: Exit status of ``train.py --require-safe`` when the final controller still collides on validation.
+UNSAFE_EXIT = 3
+
+
+def _enabled(cfg: SafetySettings) -> bool:
+    return cfg.tuning
+
+
+@dataclass(frozen=True)
+class SafetySettings:
+    """What a run does when its kept controller collides on validation (the ``safety`` section)."""
+
+    tuning: bool = setting(True, "if the kept controller collides on a validation scenario, tune it with CMA-ES "
+                           "on the tuning suites (--tune-scenarios; never on validation) until they are "
+                           "collision-free or the budget is spent", flag="--safety-tuning")  # fmt: skip
+    generations: int = setting(30, "CMA-ES generations at most for that tuning", "generations", minimum=1,
+                               flag="--safety-generations", applies=_enabled,
+                               applies_text="--safety-tuning")  # fmt: skip
+    sigma: float = setting(0.03, "its initial CMA-ES step size (theta units)", "1", exclusive_minimum=0,
+                           flag="--safety-sigma", applies=_enabled, applies_text="--safety-tuning")  # fmt: skip
+    sample: int = setting(50, "working set beside the collisions: this many closest passes under the clearance "
+                          "target and this many other tuning scenarios",
+                          "scenarios", minimum=0, flag="--safety-sample", applies=_enabled,
+                          applies_text="--safety-tuning")  # fmt: skip
+    collision: float = setting(20.0, "its cost per unit collision rate (the task cost of --tune, heavier on "
+                               "collisions)", "1", minimum=0, flag="--safety-collision-weight", applies=_enabled,
+                               applies_text="--safety-tuning")  # fmt: skip
+    budget: float = setting(1.0, "and at most this many times the scenario runs the run has simulated so far "
+                            "(aggregation, validation, --tune): the run's time target, deterministic", "1",
+                            exclusive_minimum=0, flag="--safety-budget", applies=_enabled,
+                            applies_text="--safety-tuning")  # fmt: skip
+    require_safe: bool = setting(False, "exit with status 3 when the final controller still collides on a "
+                                 "validation scenario", flag="--require-safe")  # fmt: skip
+
+    def __post_init__(self) -> None:
+        check_fields(self)
+
+    def cost(self) -> TaskCost:
+        return TaskCost(collision=self.collision)
+
+
+def validation_collisions(controller: torch.nn.Module, scenarios: Scenarios, robot: RobotConfig) -> dict[str, Any]:
+    """``{"collisions": k, "scenarios": n, "ids": [...]}``: the validation scenarios ``controller`` collides in."""
+    outcome = run_controller(controller, scenarios, robot).outcome.to("cpu")
+    hit = torch.nonzero(outcome == Outcome.COLLISION).flatten().tolist()
+    return {"collisions": len(hit), "scenarios": len(scenarios), "ids": [scenarios.ids[i] for i in hit]}
+
+
+def unsafe_line(validation: dict[str, Any]) -> str:
+    """The last line of a run whose controller collides on validation ('' when it does not)."""
+    k, n = validation["collisions"], validation["scenarios"]
+    if not k:
+        return ""
+    ids = ", ".join(validation["ids"][:5]) + (", ..." if k > 5 else "")
+    return (f"WARNING: the controller collides in {k} of {n} validation scenarios ({ids}); it is not safe "
+            "(metrics.json: validation.collisions)")  # fmt: skip
+
+
+class SafetyPhase:
+    """CMA-ES on the hard part of the tuning suites until they are collision-free (module docstring).
+
+    Args:
+        controller: the kept controller, tuned in place.
+        settings: the run's :class:`SafetySettings`.
+        scenarios: the tuning suites (float64 on the CPU is what the tuner uses).
+        robot: the robot and the law.
+        seed: the run's seed (CMA-ES and the working set's sample).
+        margin: clearance (units) under which a tuning scenario counts as hard.
+        parametrisation: θ ↔ controller; default :func:`parametrisation_for`.
+    """
+
+    def __init__(
+        self,
+        controller: torch.nn.Module,
+        settings: SafetySettings,
+        scenarios: Scenarios,
+        robot: RobotConfig,
+        seed: int,
+        margin: float = 1.0,
+        parametrisation: Parametrisation | None = None,
+    ) -> None:
+        self.controller, self.settings, self.robot, self.seed, self.margin = controller, settings, robot, seed, margin
+        self.scenarios = scenarios.to("cpu", torch.float64)
+        self.param = parametrisation if parametrisation is not None else parametrisation_for(controller)
+
+    def _drive_all(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Outcome and smallest clearance ``(S,)`` of one θ ``(D,)`` on every tuning scenario (float64)."""
+        result = simulate_population(self.param.population(theta.reshape(1, -1)), 1, self.scenarios, self.robot,
+                                     dtype=torch.float64, threads=1)  # fmt: skip
+        return result.outcome[0], result.min_clearance[0]
+
+    def _working_set(self, outcome: torch.Tensor, clearance: torch.Tensor) -> list[int]:
+        """Every collision, the ``settings.sample`` closest passes under the margin, and as many of the rest."""
+        collided = outcome == Outcome.COLLISION
+        close = torch.nonzero(~collided & (clearance < self.margin)).flatten()
+        close = close[torch.argsort(clearance[close])[: self.settings.sample]]
+        hard = collided.clone()
+        hard[close] = True
+        easy = torch.nonzero(~hard).flatten()
+        g = torch.Generator().manual_seed(self.seed * 1_000_003 + 19)
+        sample = easy[torch.randperm(len(easy), generator=g)[: self.settings.sample]]
+        return sorted(torch.nonzero(hard).flatten().tolist() + sample.tolist())
+
+    def _tuner(self, working: list[int], start: torch.Tensor, restart: int) -> CMAESTuner:
+        self.param.load(start)
+        s = self.settings
+        config = TuneConfig(generations=s.generations, population=16, sigma=s.sigma, seed=self.seed + 7919 * restart,
+                            scenarios=0, patience=0, dtype="float32", validation_dtype="float64")  # fmt: skip
+        subset = self.scenarios.select(working)
+        return CMAESTuner(self.param, subset, subset, s.cost(), config, self.robot)
+
+    def run(
+        self, saved: dict[str, Any] | None, save: Callable[[dict[str, Any]], None], budget_runs: int | None = None
+    ) -> dict[str, Any]:
+        """Tune (or go on from ``saved``); the best candidate is loaded into the controller.
+
+        ``budget_runs`` bounds the simulated scenario runs (one robot driving one scenario to its end) the
+        phase may spend besides ``settings.generations``: a full look at the tuning suites costs S, a
+        generation (P + 2) x the working set. Returns a summary: ``generations`` spent, ``restarts``,
+        ``working_set`` size, ``runs`` spent, ``tuning_collisions_before`` / ``_after`` (on the whole tuning
+        suites) and ``stopped`` (why)."""
+        budget = budget_runs if budget_runs is not None else float("inf")
+        n_all = len(self.scenarios)
+        st = dict(saved) if saved is not None else {}
+        if not st:
+            start = self.param.project(self.param.initial().reshape(1, -1))[0]
+            st = {"start": start, "working": [], "restart": 0, "spent": 0, "runs": 0, "tuner": None, "before": None,
+                  "after": None, "stopped": ""}  # fmt: skip
+            if budget < 2 * n_all:
+                st["stopped"] = (f"the budget ({budget} scenario runs) does not cover two looks at the {n_all} "
+                                 "tuning scenarios")  # fmt: skip
+            else:
+                outcome, clearance = self._drive_all(start)
+                before = int((outcome == Outcome.COLLISION).sum())
+                st.update(before=before, working=self._working_set(outcome, clearance), runs=n_all)
+                st["after"] = st["before"]
+                if st["before"] == 0:
+                    st["stopped"] = "the tuning suites are collision-free already"
+        while not st["stopped"]:
+            tuner = self._tuner(st["working"], st["start"], st["restart"])
+            per_generation = (tuner.config.population + 2) * len(st["working"])
+            if st["tuner"] is not None:
+                tuner.load_state_dict(st["tuner"])
+            else:
+                st["runs"] += len(st["working"])  # begin() scores the start on the working set
+            tuner.begin()
+            restart = False
+            while not st["stopped"]:
+                if st["spent"] + tuner.state.generation >= self.settings.generations:
+                    self._finish(st, tuner, f"the budget of {self.settings.generations} generations is spent")
+                    break
+                if st["runs"] + per_generation + n_all > budget:  # room for the generation and a last look
+                    self._finish(st, tuner, f"the budget of {budget} scenario runs is spent")
+                    break
+                tuner.step()
+                st["runs"] += per_generation
+                ts = tuner.state
+                if ts.best_generation == ts.generation and ts.best_validation["collision_rate"] == 0:
+                    outcome, clearance = self._drive_all(ts.best_theta)
+                    st["runs"] += n_all
+                    if int((outcome == Outcome.COLLISION).sum()) == 0:
+                        st.update(spent=st["spent"] + ts.generation, start=ts.best_theta.clone(), tuner=None,
+                                  after=0, stopped="the tuning suites are collision-free")  # fmt: skip
+                        break
+                    # collisions elsewhere: they join the working set and the search restarts from here
+                    new = set(self._working_set(outcome, clearance)) | set(st["working"])
+                    st.update(working=sorted(new), start=ts.best_theta.clone(), restart=st["restart"] + 1,
+                              spent=st["spent"] + ts.generation, tuner=None)  # fmt: skip
+                    restart = True
+                    break
+                st["tuner"] = tuner.state_dict()
+                save(dict(st))
+            if restart:
+                save(dict(st))
+        save(dict(st))
+        self.param.load(st["start"])
+        return {"generations": st["spent"], "restarts": st["restart"], "working_set": len(st["working"]),
+                "runs": st["runs"], "budget_runs": budget if budget_runs is not None else None,
+                "tuning_collisions_before": st["before"], "tuning_collisions_after": st["after"],
+                "tuning_scenarios": n_all, "stopped": st["stopped"]}  # fmt: skip
+
+    def _finish(self, st: dict[str, Any], tuner: CMAESTuner, why: str) -> None:
+        best = tuner.state.best_theta.clone()
+        outcome, _ = self._drive_all(best)
+        st.update(spent=st["spent"] + tuner.state.generation, start=best, tuner=None, stopped=why,
+                  runs=st["runs"] + len(self.scenarios), after=int((outcome == Outcome.COLLISION).sum()))  # fmt: skip

@@ -1,0 +1,182 @@
+"""Issue 19: no silent unsafe controller (the warning, metrics.json's validation, --require-safe, the safety
+tuning on the tuning suites), and singletons kept inside the output universe by every method."""
+
+import json
+
+import pytest
+import torch
+
+from neurofuzzy.fuzzy.controller_file import build_controller
+from neurofuzzy.learn.parametrisation import parametrisation_for
+from neurofuzzy.learn.safety_phase import UNSAFE_EXIT, SafetyPhase, SafetySettings, unsafe_line, validation_collisions
+from neurofuzzy.learn.training import TrainConfig, Trainer, TrainingData
+from neurofuzzy.learn.tuning import CMAESTuner, TuneConfig
+from neurofuzzy.train import main
+from neurofuzzy.world.navigation import DEFAULT_CONFIG
+from neurofuzzy.world.scenarios import SCENARIO_DIR, TRAIN_PATH, load_scenarios
+
+HEADER = "id,start_x,start_y,start_theta,goal_x,goal_y,obstacle_x,obstacle_y,obstacle_r\n"
+#: The robot starts 1 unit from a disc of radius 10, facing its centre: its tightest circle (3.46 units) still
+#: passes 8.07 units from the centre, so every controller collides. And a scenario with nothing in the way.
+UNSAFE = "unsafe-0,0.0,0.0,0.0,40.0,0.0,11.0,0.0,10.0\n"
+FREE = "free-0,0.0,0.0,0.0,60.0,0.0,30.0,40.0,3.0\n"
+
+
+@pytest.fixture(scope="module")
+def unsafe_world(six_drives_root):
+    root = six_drives_root
+    (root / "val.csv").write_text(HEADER + UNSAFE + FREE)
+    (root / "tune.csv").write_text(HEADER + FREE + UNSAFE.replace("unsafe-0", "unsafe-t"))
+    return root
+
+
+def args(world, out, *extra):
+    return [
+        "--data", str(world / "demos"), "--out", str(out), "--epochs", "1", "--aggregate", "0",
+        "--validation-scenarios", str(world / "val.csv"), "--tune-scenarios", str(world / "tune.csv"),
+        "--no-tensorboard", "--threads", "1", *extra,
+    ]  # fmt: skip
+
+
+def test_the_hand_made_case_collides_whatever_drives():
+    scenarios = load_scenarios_text(HEADER + UNSAFE)
+    for layer in (build_controller("shared", True, dtype=torch.float64), build_controller("per-rule")):
+        assert validation_collisions(layer.double(), scenarios, DEFAULT_CONFIG)["collisions"] == 1
+
+
+def load_scenarios_text(text):
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as folder:
+        (Path(folder) / "s.csv").write_text(text)
+        return load_scenarios(Path(folder) / "s.csv")
+
+
+def test_an_unsafe_kept_controller_is_said_on_the_last_line_and_in_metrics(unsafe_world, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(args(unsafe_world, out, "--no-safety-tuning")) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    assert last.startswith("WARNING: the controller collides in 1 of 2 validation scenarios (unsafe-0)")
+    validation = json.loads((out / "metrics.json").read_text())["validation"]
+    assert validation["collisions"] == 1 and validation["ids"] == ["unsafe-0"] and validation["scenarios"] == 2
+    assert "safety_tuning" not in validation
+
+
+def test_require_safe_exits_3_after_trying_the_safety_tuning(unsafe_world, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(args(unsafe_world, out, "--require-safe", "--safety-generations", "2", "--safety-budget", "1000"))
+    assert code == UNSAFE_EXIT == 3
+    assert "WARNING: the controller collides in 1 of 2" in capsys.readouterr().out.strip().splitlines()[-1]
+    validation = json.loads((out / "metrics.json").read_text())["validation"]
+    tuning = validation["safety_tuning"]
+    assert tuning["tuning_collisions_before"] == 1 and tuning["tuning_scenarios"] == 2
+    assert tuning["generations"] == 2 and "2 generations" in tuning["stopped"]
+    assert validation["collisions"] == 1  # the unavoidable one: reported, not hidden
+
+
+def test_a_safe_controller_prints_no_warning_and_exits_0(unsafe_world, tmp_path, capsys):
+    (unsafe_world / "free.csv").write_text(HEADER + FREE)
+    out = tmp_path / "run"
+    code = main([*args(unsafe_world, out, "--require-safe"), "--validation-scenarios", str(unsafe_world / "free.csv")])
+    assert code == 0
+    assert "WARNING" not in capsys.readouterr().out
+    assert json.loads((out / "metrics.json").read_text())["validation"]["collisions"] == 0
+    assert unsafe_line({"collisions": 0, "scenarios": 3, "ids": []}) == ""
+
+
+def hard_tuning_suite(layer, n=6):
+    """The first stress training scenarios the untrained controller collides in, and as many it passes."""
+    suite = load_scenarios(SCENARIO_DIR / "stress-train.csv").select(range(120))
+    outcome = validation_collisions(layer, suite, DEFAULT_CONFIG)
+    hit = [suite.ids.index(i) for i in outcome["ids"]][: n // 2]
+    ok = [i for i in range(len(suite)) if suite.ids[i] not in outcome["ids"]][: n // 2]
+    assert hit, "the untrained Table 1 collides in some of the first 120 stress training scenarios"
+    return suite.select(sorted(hit + ok))
+
+
+def test_safety_phase_reduces_collisions_on_the_tuning_suite_and_never_sees_validation():
+    torch.manual_seed(0)
+    layer = build_controller("shared", True, dtype=torch.float64)
+    suite = hard_tuning_suite(layer)
+    before = validation_collisions(layer, suite, DEFAULT_CONFIG)["collisions"]
+    saved = []
+    phase = SafetyPhase(layer, SafetySettings(generations=25, sigma=0.1, sample=3), suite, DEFAULT_CONFIG, seed=0)
+    summary = phase.run(None, saved.append)
+    after = validation_collisions(layer, suite, DEFAULT_CONFIG)["collisions"]
+    assert summary["tuning_collisions_before"] == before > 0
+    assert summary["tuning_collisions_after"] == after < before
+    assert saved and saved[-1]["stopped"] == summary["stopped"]
+    assert layer.constraint_violations() == []
+
+
+def test_safety_phase_resumes_to_the_same_controller():
+    layer = build_controller("shared", True, dtype=torch.float64)
+    # the unavoidable case keeps the search from ending early: it runs its 4 generations
+    suite = load_scenarios_text(HEADER + UNSAFE + FREE)
+    settings = SafetySettings(generations=4, sigma=0.1, sample=2)
+    whole = build_controller("shared", True, dtype=torch.float64)
+    SafetyPhase(whole, settings, suite, DEFAULT_CONFIG, seed=1).run(None, lambda s: None)
+    states = []
+    SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=1).run(None, states.append)
+    mid = next(s for s in states if s["tuner"] is not None)  # a checkpoint in the middle of a search
+    resumed = build_controller("shared", True, dtype=torch.float64)
+    SafetyPhase(resumed, settings, suite, DEFAULT_CONFIG, seed=1).run(dict(mid), lambda s: None)
+    for a, b in zip(whole.state_dict().values(), resumed.state_dict().values(), strict=True):
+        assert torch.allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_a_budget_too_small_for_two_looks_is_said():
+    layer = build_controller("shared", True, dtype=torch.float64)
+    suite = hard_tuning_suite(layer, n=4)
+    before = layer.flat_parameters()
+    summary = SafetyPhase(layer, SafetySettings(), suite, DEFAULT_CONFIG, 0).run(None, lambda s: None, budget_runs=5)
+    assert "does not cover" in summary["stopped"] and summary["generations"] == 0
+    assert torch.equal(layer.flat_parameters(), before)
+
+
+# --- singletons inside the output universe ------------------------------------------------------------------
+
+
+def far_targets(n=600):
+    """Targets far outside +-135 deg: an unbounded fit would put singletons at +-300."""
+    g = torch.Generator().manual_seed(3)
+    x = torch.rand(n, 2, generator=g, dtype=torch.float64) * torch.tensor([180.0, 30.0]) - torch.tensor([90.0, 0.0])
+    return TrainingData(x, torch.where(x[:, :1] < 0, 300.0, -300.0).to(torch.float64))
+
+
+@pytest.mark.parametrize("terms", ["shared", "per-rule"])
+@pytest.mark.parametrize("method", ["autograd", "manual", "hybrid"])
+def test_singletons_stay_within_135_after_every_update(terms, method):
+    layer = build_controller(terms, True, dtype=torch.float64)
+    cfg = TrainConfig(method=method, epochs=4, batch_size=100, lr=20.0, gamma_c=50.0, patience=10)
+    trainer = Trainer(layer, cfg)
+    steps = []
+    original = trainer.optimizer.step
+
+    def step_then_look(*a, **k):
+        out = original(*a, **k)
+        steps.append(float(layer.singletons.detach().abs().max()))
+        return out
+
+    trainer.optimizer.step = step_then_look
+    trainer.fit(far_targets())
+    assert max(steps) > 135  # the raw steps do leave the universe: the bound is what brings them back
+    assert float(layer.singletons.detach().abs().max()) <= 135.0 + 1e-12
+    assert float(layer.singletons.detach().abs().max()) == pytest.approx(135.0)
+
+
+@pytest.mark.parametrize("terms", ["shared", "per-rule"])
+def test_cmaes_candidates_keep_singletons_within_135(terms):
+    layer = build_controller(terms, True, dtype=torch.float64)
+    param = parametrisation_for(layer)
+    theta = param.initial().repeat(5, 1)
+    theta += torch.randn(theta.shape, generator=torch.Generator().manual_seed(0), dtype=torch.float64) * 40
+    _, _, singletons = param.to_rules(param.project(theta))
+    assert float(singletons.abs().max()) <= 135.0 + 1e-9
+    assert float(param.to_rules(theta)[2].abs().max()) > 135  # the unprojected candidates were outside
+    suite = load_scenarios(TRAIN_PATH).select(range(3))
+    tuner = CMAESTuner(param, suite, suite, config=TuneConfig(generations=2, population=4, sigma=3.0, patience=0))
+    result = tuner.run()
+    param.load(result.theta)
+    assert float(layer.singletons.detach().abs().max()) <= 135.0 + 1e-9
