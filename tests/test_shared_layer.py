@@ -106,14 +106,14 @@ def test_gradient_of_a_term_is_the_sum_over_its_rules():
 
 def guaranteed_constraints_hold(layer: SharedTermLayer) -> bool:
     """Checked by hand, not only by constraint_violations: edges, ordered centres with the minimum gap, width
-    floor and every pair of neighbours crossing at >= 0.25 (the coverage floor, MIN_CROSSING)."""
+    floor and every pair of neighbours crossing at >= 0.0625."""
     ok = True
     for m, c in enumerate(layer.constraints):
         s = layer.term_slice(m)
         a, b = layer.term_centres.detach()[s], layer.term_widths.detach()[s]
         ok &= a[0].item() == c.lo and a[-1].item() == c.hi
         ok &= bool((a[1:] - a[:-1]).min() >= c.min_gap - 1e-9) and bool(b.min() >= layer.width_floor)
-        ok &= bool(crossing_memberships(a, b).min() >= 0.25 - 1e-9)
+        ok &= bool(crossing_memberships(a, b).min() >= 0.0625 - 1e-9)
     ok &= layer.constraint_violations() == []
     return ok
 
@@ -158,7 +158,7 @@ def test_unconstrained_layer_moves_freely():
 
 
 def test_projection_of_a_batch_is_feasible_and_idempotent():
-    c = PartitionConstraints.for_universe(-90.0, 90.0, 7)
+    c = PartitionConstraints.for_universe(-90.0, 90.0, 7, min_crossing=0.25)
     g = torch.Generator().manual_seed(0)
     noise = torch.randn(200, 7, generator=g, dtype=torch.float64) * 8
     centres = torch.linspace(-90, 90, 7, dtype=torch.float64) + noise
@@ -168,7 +168,7 @@ def test_projection_of_a_batch_is_feasible_and_idempotent():
     assert (centres[:, 0] == -90).all() and (centres[:, -1] == 90).all()
     assert ((centres[:, 1:] - centres[:, :-1]) >= 7.5 - 1e-9).all()
     crossing = crossing_memberships(centres, widths)
-    assert (crossing >= 0.25 - 1e-12).all()
+    assert (crossing >= 0.25 - 1e-12).all()  # the coverage floor asked for
     gaps = centres[:, 1:] - centres[:, :-1]
     balanced = (gaps.amax(1) / gaps.amin(1)) < 2.0  # where the bounds are feasible, the upper one holds too
     assert balanced.any() and (crossing[balanced] <= 0.735 + 1e-3).all()
@@ -188,10 +188,10 @@ def test_project_flat_candidates():
 
 
 def test_width_bounds_give_the_documented_crossings():
-    """Equal neighbours at the lowest and highest allowed widths cross at 0.25 (the pair floor, shared equally on
-    a tie) and 0.735 (1.5 times the width at which they cross at 0.5); without the pair floor the lowest would
+    """Equal neighbours at the lowest and highest allowed widths cross at 0.25 (a pair floor of 0.25, shared
+    equally on a tie) and 0.735 (1.5 times the width at which they cross at 0.5); without the pair floor the lowest would
     cross at 0.0625 (0.5 times)."""
-    c = PartitionConstraints.for_universe(0.0, 30.0, 3)
+    c = PartitionConstraints.for_universe(0.0, 30.0, 3, min_crossing=0.25)
     centres = torch.tensor([0.0, 15.0, 30.0], dtype=torch.float64)
     lower, upper = c.width_bounds(centres, 0.1)
     assert crossing_memberships(centres, lower).tolist() == pytest.approx([0.25, 0.25], rel=1e-12)
@@ -208,13 +208,13 @@ def test_pair_floor_widens_the_term_with_the_farther_neighbour_not_a_narrow_end_
     """d_obs as the default run leaves it: S narrow at the edge, M at the minimum gap, L far. The pair floor
     (coverage >= 0.25) never asks S to widen; theta_obs's SL and ML, 64 deg apart at their lowest widths (the
     default run's 0.0625 crossing), are both raised, to a crossing of exactly 0.25."""
-    c = PartitionConstraints.for_universe(0.0, 30.0, 3)
+    c = PartitionConstraints.for_universe(0.0, 30.0, 3, min_crossing=0.25)
     centres = torch.tensor([[0.0, 3.75, 30.0]], dtype=torch.float64)
     widths = torch.tensor([[1.2245, 5.5737, 14.553]], dtype=torch.float64)
     project_partition_(centres, widths, c)
     assert widths[0, 0].item() == 1.2245  # S is left as it is
     assert crossing_memberships(centres, widths).min().item() >= 0.25 - 1e-12
-    t = PartitionConstraints.for_universe(-90.0, 90.0, 7)
+    t = PartitionConstraints.for_universe(-90.0, 90.0, 7, min_crossing=0.25)
     centres = torch.tensor([[-90.0, -71.82, -8.05, 11.24, 31.30, 65.78, 90.0]], dtype=torch.float64)
     widths = torch.tensor([[11.58, 13.54, 13.54, 6.87, 10.98, 15.43, 15.40]], dtype=torch.float64)
     assert crossing_memberships(centres, widths)[0, 1].item() == pytest.approx(0.0625, abs=1e-3)

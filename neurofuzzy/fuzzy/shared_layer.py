@@ -41,13 +41,13 @@ MIN_GAP_FRACTION = 0.25
 #: :class:`PartitionConstraints`). A lower bound of 0.76 (crossing 0.3) was tried and lost closed-loop safety on
 #: the validation suite (docs/interpretability.md).
 WIDTH_FACTORS = (0.5, 1.5)
-#: Every pair of neighbours crosses at least this high: the sum of their widths is kept >= d / sqrt(2 ln(1/c)),
-#: the shortfall given to the term with the farther far neighbour (so a narrow term, d_obs's S, is not widened
-#: by it; :meth:`PartitionConstraints.width_bounds`), hence the
-#: coverage (the smallest largest membership over the universe) is at least this. Raising the per-term lower
-#: factor to 1/sqrt(2) instead (the same floor, every term at least 0.3 x its farther gap) widened d_obs's M and
-#: cost closed-loop safety on the validation suites (docs/interpretability.md).
-MIN_CROSSING = 0.25
+#: The default floor of every neighbouring pair's crossing (``SharedTermLayer(min_crossing=...)``, ``train.py
+#: --min-crossing``): the sum of their widths is kept >= d / sqrt(2 ln(1/c)), the shortfall given to the term with
+#: the farther far neighbour (so a narrow term, d_obs's S, is not widened by it;
+#: :meth:`PartitionConstraints.width_bounds`), hence the coverage (the smallest largest membership over the
+#: universe) is at least c. 0: none beyond the 0.0625 the width factors guarantee. 0.25 on theta_obs was tried on
+#: the validation suites and cost closed-loop safety (docs/interpretability.md), so it is not the default.
+MIN_CROSSING = 0.0
 
 
 @dataclass(frozen=True)
@@ -158,6 +158,8 @@ class SharedTermLayer(nn.Module):
         device, dtype: of the parameters; inputs are moved to them.
         membership, order: as for :class:`TSFuzzyLayer` (``"gbell"`` adds ``term_slopes`` ``(T,)``, order 1 adds
             the rules' ``coefficients`` ``(N, M, K)``); the strong-partition constraints are Gaussian-only.
+        min_crossing: floor of every neighbouring pair's crossing, for all inputs or per input
+            (:meth:`set_min_crossing`).
 
     Attributes:
         term_centres, term_widths: ``(T,)`` parameters, T = sum_m T_m; the terms of input m are
@@ -180,6 +182,7 @@ class SharedTermLayer(nn.Module):
         dtype: torch.dtype | None = None,
         membership: str = "gaussian",
         order: int = 0,
+        min_crossing: float | Sequence[float] = MIN_CROSSING,
     ) -> None:
         super().__init__()
         self.membership, self.order = check_membership(membership), check_order(order)
@@ -204,8 +207,7 @@ class SharedTermLayer(nn.Module):
         self.constrained = bool(constrained)
         self.constraints = None
         if self.universes is not None:
-            pairs = zip(self.universes, counts, strict=True)
-            self.constraints = tuple(PartitionConstraints.for_universe(lo, hi, t) for (lo, hi), t in pairs)
+            self.set_min_crossing(min_crossing)
         factory = {"device": device, "dtype": dtype}
         self.term_centres = nn.Parameter(torch.empty(self.offsets[-1], **factory))
         self.term_widths = nn.Parameter(torch.empty(self.offsets[-1], **factory))
@@ -234,6 +236,15 @@ class SharedTermLayer(nn.Module):
             f"term_counts={self.term_counts}, n_rules={self.n_rules}, n_outputs={self.n_outputs}, "
             f"constrained={self.constrained}, width_floor={self.width_floor}" + variant_repr(self)
         )
+
+    def set_min_crossing(self, min_crossing: float | Sequence[float]) -> None:
+        """Set the floor of every neighbouring pair's crossing, one for all inputs or one per input (the
+        coverage floor; :data:`MIN_CROSSING`), rebuilding :attr:`constraints`; call :meth:`constrain_` after."""
+        floors = [float(min_crossing)] * self.n_inputs if isinstance(min_crossing, int | float) else list(min_crossing)
+        if len(floors) != self.n_inputs or not all(0 <= f < 1 for f in floors):
+            raise ValueError(f"min_crossing must be in [0, 1) for each of the {self.n_inputs} inputs, got {floors}")
+        pairs = zip(self.universes, self.term_counts, floors, strict=True)
+        self.constraints = tuple(PartitionConstraints.for_universe(lo, hi, t, f) for (lo, hi), t, f in pairs)
 
     def term_slice(self, m: int) -> slice:
         """Where input m's terms sit in ``term_centres`` / ``term_widths``."""

@@ -30,6 +30,24 @@ def near_obstacle_weights(d_obs: torch.Tensor, near_weight: float, near_distance
     return 1.0 + near_weight * torch.exp(-d_obs.clamp_min(0.0) / near_distance)
 
 
+def demo_share_weights(demos: TrainingData, aggregated: list[TrainingData], share: float) -> TrainingData:
+    """The demonstrations with their weights scaled so that they carry at most ``share`` of the total weight of
+    demonstrations + ``aggregated`` (DAgger's mixture with a decaying demonstrator share: as the expert's
+    labels accumulate, a demonstrator who disagrees with the expert stops pulling the fit its own way). A
+    share they do not reach is left as it is (never raised). Unweighted samples count 1.
+    """
+    if not 0 <= share <= 1:
+        raise ValueError(f"share must be in [0, 1], got {share}")
+    ones = demos.inputs.new_ones(demos.inputs.shape[0])
+    w_demo = demos.weights if demos.weights is not None else ones
+    total_demo = float(w_demo.sum())
+    total_agg = sum(float(a.weights.sum()) if a.weights is not None else a.inputs.shape[0] for a in aggregated)
+    if total_demo == 0 or share == 1 or total_demo <= share * (total_demo + total_agg):
+        return demos
+    factor = share * total_agg / ((1 - share) * total_demo) if share < 1 else 1.0
+    return TrainingData(demos.inputs, demos.targets, w_demo * factor)
+
+
 @torch.no_grad()
 def aggregate(
     controller: RepulsiveController,

@@ -66,6 +66,10 @@ def _shared(cfg: ControllerConfig) -> bool:
     return cfg.terms == "shared"
 
 
+def _constrained(cfg: ControllerConfig) -> bool:
+    return cfg.terms == "shared" and cfg.constraints
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """The controller trained: Table 1 in one of its two layouts (docs/interpretability.md)."""
@@ -76,6 +80,10 @@ class ControllerConfig:
     constraints: bool = setting(True, "keep shared terms a strong partition after every update (end terms at the "
                                 "universe edges, ordered, neighbours crossing)", applies=_shared,
                                 applies_text="--terms shared", legacy=False)  # fmt: skip
+    min_crossing: float = setting(0.0, "floor of every neighbouring pair's crossing, hence of each input's coverage "
+                                  "(0: the 0.0625 the width bounds give; 0.25 cost safety on the validation "
+                                  "suites, docs/interpretability.md)", "1", minimum=0, exclusive_maximum=1,
+                                  applies=_constrained, applies_text="--terms shared --constraints")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -97,6 +105,9 @@ class AggregationConfig:
                              "adding shipped:scenarios/cluttered-train.csv) driven besides the training drives' "
                              "own scenarios", flag="--aggregation-scenarios", metavar="PATHS",
                              applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
+    demo_share: float = setting(1.0, "DAgger's mixture: in round r the demonstrations carry at most demo_share^r "
+                                "of the sample weight (1: no cap)", "1", minimum=0, maximum=1,
+                                applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
     expert_margin: float = setting(2.0, "clearance the labelling expert keeps", "units", minimum=0,
                                    applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
 

@@ -52,8 +52,8 @@ import torch
 from neurofuzzy.atomic import atomic_path, write_text_atomic
 from neurofuzzy.fuzzy.controller_file import build_controller, save_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report
-from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
-from neurofuzzy.learn.aggregation import aggregate, near_obstacle_weights
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.learn.aggregation import aggregate, demo_share_weights, near_obstacle_weights
 from neurofuzzy.learn.config import RunConfig
 from neurofuzzy.learn.run_folder import (
     RunFolderLock,
@@ -180,6 +180,15 @@ def _paths(value: str) -> list[Path]:
     return [resolve_path(part.strip()) for part in value.split(",") if part.strip()]
 
 
+def _start_controller(cfg: RunConfig, dtype: torch.dtype, device: torch.device) -> FuzzyLayer:
+    """The untrained Table 1 in the run's layout, with its coverage floor (``--min-crossing``)."""
+    layer = build_controller(cfg.controller.terms, cfg.controller.constraints, dtype=dtype, device=device)
+    if cfg.controller.min_crossing and isinstance(layer, SharedTermLayer) and layer.constrained:
+        layer.set_min_crossing(cfg.controller.min_crossing)
+        layer.constrain_()
+    return layer
+
+
 def load_inputs(cfg: RunConfig) -> RunInputs:
     """Read the drives, split them, read the scenario suites and the start controller; writes nothing.
 
@@ -202,7 +211,7 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
         val_demos=_training_data(split.validation, cfg),
         aggregation_scenarios=aggregation.to(device=device, dtype=dtype),
         validation_scenarios=load_suites(_paths(cfg.validation.scenarios)).to(device=device, dtype=dtype),
-        start=build_controller(cfg.controller.terms, cfg.controller.constraints, dtype=dtype, device=device),
+        start=_start_controller(cfg, dtype, device),
         tuning_scenarios=load_suites(_paths(cfg.tune.scenarios)).to(device=device)
         if cfg.tune.method != "none" or cfg.safety.tuning else None,
     )  # fmt: skip
@@ -480,9 +489,15 @@ class TrainingRun:
 
     def current_data(self) -> TrainingData:
         """Demonstrations plus every aggregated round. Sample weights are scaled to mean 1, so weighting shifts
-        the emphasis between samples without changing the step size of eq. 14–16 (manual, hybrid)."""
+        the emphasis between samples without changing the step size of eq. 14–16 (manual, hybrid).
+
+        DAgger's mixture (``--demo-share``): in round r the demonstrations carry at most ``demo_share ** r`` of
+        the total sample weight (:func:`~neurofuzzy.learn.aggregation.demo_share_weights`)."""
         parts = [TrainingData(a["inputs"], a["targets"], a.get("weights")) for a in self.state.aggregated]
-        data = TrainingData.concat([self.inputs.train_demos, *parts])
+        demos = self.inputs.train_demos
+        if parts and self.cfg.aggregation.demo_share < 1:
+            demos = demo_share_weights(demos, parts, self.cfg.aggregation.demo_share ** len(parts))
+        data = TrainingData.concat([demos, *parts])
         if data.weights is None:
             return data
         return TrainingData(data.inputs, data.targets, data.weights / data.weights.mean())
