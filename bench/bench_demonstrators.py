@@ -85,8 +85,10 @@ def row(r: dict) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
-HEADER = ("| demonstrator | seed | expert | one obstacle: success / coll. / timeout % / SPL / worst clear. | cluttered "
-          "| stress | coverage θ / d | validation over rounds % | s |\n|---|---|---|---|---|---|---|---|---|")  # fmt: skip
+HEADER = (
+    "| demonstrator | seed | expert | one obstacle: success / coll. / timeout % / SPL / worst clear. | cluttered "
+    "| stress | coverage θ / d | validation over rounds % | s |\n|---|---|---|---|---|---|---|---|---|"
+)
 
 
 def main(argv: list[str] | None = None) -> int:
