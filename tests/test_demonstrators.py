@@ -72,6 +72,8 @@ def test_far_side_passes_the_other_way(scenarios, tmp_path):
     by_id = {d.path.stem: d for d in far}
     pairs = [(side_passed(e), side_passed(by_id[e.path.stem])) for e in expert if e.path.stem in by_id]
     assert pairs and sum(a != b for a, b in pairs) >= len(pairs) - 1  # (one may pass both ways the same)
+    assert all(d.theta_des is not None for d in far)
+    load_demonstrations(tmp_path / "far", DEFAULT_CONFIG)  # its intent column is its own: the loader's check holds
 
 
 def test_demo_share_caps_the_demonstrations_weight_on_a_hand_made_set():

@@ -99,6 +99,7 @@ class DemonstratorPolicy:
         self.queue: list[torch.Tensor] = []
         self.last: torch.Tensor | None = None
         self.dt = robot.dt
+        self.headings: list[torch.Tensor] = []  # the heading meant at every step: the drives' intent column
 
     def heading(self, st: RobotState) -> torch.Tensor:
         """The heading ``(R,)`` (rad) it means to hold."""
@@ -124,7 +125,9 @@ class DemonstratorPolicy:
 
     def __call__(self, st: RobotState) -> torch.Tensor:
         who = self.who
-        phi = steer(self.heading(st), st.theta, self.car)
+        heading = self.heading(st)
+        self.headings.append(heading)
+        phi = steer(heading, st.theta, self.car)
         if self.delay:
             self.queue.append(phi)
             phi = self.queue.pop(0) if len(self.queue) > self.delay else torch.zeros_like(phi)
@@ -167,10 +170,9 @@ def record_drives(
         s = scenarios.select(r)
         x, y, theta = traj.x[rows, r], traj.y[rows, r], traj.theta[rows, r]
         intent = None
-        if who.writes_intent:  # the planner's heading; its phi is exactly the law's
-            intent = ScriptedExpert(car, margin=who.margin).desired_heading(
-                x, y, *(getattr(s, c).expand_as(x) for c in ("goal_x", "goal_y", "obstacle_x", "obstacle_y",
-                                                              "obstacle_r")), heading=theta)  # fmt: skip
+        if who.writes_intent:  # the heading it meant at each step; its phi is exactly the law's
+            steps = torch.nonzero(rows).flatten()
+            intent = torch.stack(policy.headings)[steps, r]
         paths.append(write_drive(
             confined_path(out_dir, name, ".csv"), t=traj.t[rows], x=x, y=y, theta=theta, phi=traj.phi[rows, r],
             v=robot.speed, goal_x=float(s.goal_x), goal_y=float(s.goal_y), obstacle_x=float(s.obstacle_x),
