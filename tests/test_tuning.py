@@ -285,7 +285,9 @@ def test_shared_projection_restores_the_strong_partition_and_is_idempotent():
         assert check.constraint_violations() == []
     assert broken == 8, "the test needs candidates that break the partition"
     torch.testing.assert_close(param.project(feasible), feasible, rtol=0, atol=1e-12)
-    assert torch.equal(feasible[:, 20:], theta[:, 20:])  # singletons are not constrained
+    # singletons are only kept inside the output universe (+-135 deg): clipped, otherwise untouched
+    limit = 135.0 / param.scale[20:]
+    assert torch.equal(feasible[:, 20:], torch.minimum(torch.maximum(theta[:, 20:], -limit), limit))
 
 
 class RecordingShared(SharedTermParametrisation):
