@@ -50,9 +50,10 @@ from typing import Any
 import torch
 
 from neurofuzzy.atomic import atomic_path, write_text_atomic
-from neurofuzzy.fuzzy.controller_file import build_controller, save_controller
+from neurofuzzy.fuzzy.controller_file import save_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, SharedTermLayer
+from neurofuzzy.fuzzy.universes import sensor_controller, sensor_reach
 from neurofuzzy.learn.aggregation import aggregate, demo_share_weights, near_obstacle_weights
 from neurofuzzy.learn.config import RunConfig
 from neurofuzzy.learn.run_folder import (
@@ -182,7 +183,8 @@ def _paths(value: str) -> list[Path]:
 
 def _start_controller(cfg: RunConfig, dtype: torch.dtype, device: torch.device) -> FuzzyLayer:
     """The untrained Table 1 in the run's layout, with its coverage floor (``--min-crossing``)."""
-    layer = build_controller(cfg.controller.terms, cfg.controller.constraints, dtype=dtype, device=device)
+    layer = sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot), dtype=dtype,
+                              device=device)  # fmt: skip
     if cfg.controller.min_crossing and isinstance(layer, SharedTermLayer) and layer.constrained:
         layer.set_min_crossing(cfg.controller.min_crossing)
         layer.constrain_()
@@ -561,6 +563,8 @@ class TrainingRun:
         st.before = {"imitation_rmse_deg": self.imitation_rmse(), "closed_loop": self.closed_loop()}
         self._write_config()
         log.info("data: %s", inputs.data_summary)
+        for level, line in inputs.data_summary.notes():  # drives beyond the steering limit, sensor drives
+            log.log(level, line)
         log.info(
             "split: %d training drives (%d samples), %d validation drives (%d samples)",
             inputs.split.train.n_drives, len(inputs.train_demos), inputs.split.validation.n_drives,
