@@ -197,7 +197,7 @@ class SafetyPhase:
                 st["runs"] += per_generation
                 ts = tuner.state
                 log.info("safety tuning generation %d: working set of %d, best cost %.4f, collisions %.1f%%, %d of "
-                         "%d scenario runs spent", st["spent"] + ts.generation, len(st["working"]), ts.best_cost,
+                         "%s scenario runs spent", st["spent"] + ts.generation, len(st["working"]), ts.best_cost,
                          100 * ts.best_validation["collision_rate"], st["runs"], budget)  # fmt: skip
                 if ts.best_generation == ts.generation and ts.best_validation["collision_rate"] == 0:
                     outcome, clearance = self._drive_all(ts.best_theta)
