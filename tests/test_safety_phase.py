@@ -147,7 +147,18 @@ def far_targets(n=600):
 
 @pytest.mark.parametrize("terms", ["shared", "per-rule"])
 @pytest.mark.parametrize("method", ["autograd", "manual", "hybrid"])
-def test_singletons_stay_within_135_after_every_update(terms, method):
+def test_singletons_stay_within_135_after_every_update(terms, method, monkeypatch):
+    import neurofuzzy.learn.training as training
+
+    solved = []
+    solve = training.least_squares_singletons
+
+    def solve_then_look(*a, **k):  # hybrid: the singletons come from least squares, not from the step
+        out = solve(*a, **k)
+        solved.append(float(out.abs().max()))
+        return out
+
+    monkeypatch.setattr(training, "least_squares_singletons", solve_then_look)
     layer = build_controller(terms, True, dtype=torch.float64)
     cfg = TrainConfig(method=method, epochs=4, batch_size=100, lr=20.0, gamma_c=50.0, patience=10)
     trainer = Trainer(layer, cfg)
@@ -161,7 +172,8 @@ def test_singletons_stay_within_135_after_every_update(terms, method):
 
     trainer.optimizer.step = step_then_look
     trainer.fit(far_targets())
-    assert max(steps) > 135  # the raw steps do leave the universe: the bound is what brings them back
+    raw = solved if method == "hybrid" else steps
+    assert max(raw) > 135  # the raw updates do leave the universe: the bound is what brings them back
     assert float(layer.singletons.detach().abs().max()) <= 135.0 + 1e-12
     assert float(layer.singletons.detach().abs().max()) == pytest.approx(135.0)
 
