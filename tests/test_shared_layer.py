@@ -189,8 +189,8 @@ def test_project_flat_candidates():
 
 def test_width_bounds_give_the_documented_crossings():
     """Equal neighbours at the lowest and highest allowed widths cross at 0.25 (a pair floor of 0.25, shared
-    equally on a tie) and 0.735 (1.5 times the width at which they cross at 0.5); without the pair floor the lowest would
-    cross at 0.0625 (0.5 times)."""
+    equally on a tie) and 0.735 (1.5 times the width at which they cross at 0.5); without the pair floor the
+    lowest would cross at 0.0625 (0.5 times)."""
     c = PartitionConstraints.for_universe(0.0, 30.0, 3, min_crossing=0.25)
     centres = torch.tensor([0.0, 15.0, 30.0], dtype=torch.float64)
     lower, upper = c.width_bounds(centres, 0.1)
