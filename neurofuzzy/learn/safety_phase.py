@@ -66,7 +66,7 @@ class SafetySettings:
     collision: float = setting(20.0, "its cost per unit collision rate (the task cost of --tune, heavier on "
                                "collisions)", "1", minimum=0, flag="--safety-collision-weight", applies=_enabled,
                                applies_text="--safety-tuning")  # fmt: skip
-    budget: float = setting(0.5, "and at most this many times the scenario runs the run has simulated so far "
+    budget: float = setting(1.0, "and at most this many times the scenario runs the run has simulated so far "
                             "(aggregation, validation, --tune): the run's time target, deterministic", "1",
                             exclusive_minimum=0, flag="--safety-budget", applies=_enabled,
                             applies_text="--safety-tuning")  # fmt: skip
