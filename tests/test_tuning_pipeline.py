@@ -159,13 +159,14 @@ def test_a_config_without_a_tune_section_reads_as_tune_none():
     assert from_dict(RunConfig, doc).tune.method == "none"
 
 
-def test_the_default_tuning_suites_are_both_shipped_training_suites():
+def test_the_default_tuning_suites_are_the_shipped_training_suites():
     from neurofuzzy.learn.pipeline import _paths
     from neurofuzzy.world.scenarios import load_suites
 
     suites = load_suites(_paths(RunConfig().tune.scenarios))
-    assert len(suites) == 600  # 300 one-obstacle + 300 cluttered training scenarios, never a test suite
-    assert int((suites.n_obstacles == 1).sum()) == 300 and int(suites.n_obstacles.max()) > 1
+    assert len(suites) == 900  # 300 one-obstacle + 300 cluttered + 300 stress training scenarios, never a test suite
+    assert int((suites.n_obstacles == 1).sum()) == 600 and int(suites.n_obstacles.max()) > 1
+    assert sum(i.startswith("stress-train-") for i in suites.ids) == 300
     assert "test" not in RunConfig().tune.scenarios
 
 
