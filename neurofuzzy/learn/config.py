@@ -12,6 +12,7 @@ section          class                                               what it set
 ``validation``   :class:`ValidationConfig`                           held-out drives, validation suite, ranking
 ``robot``        :class:`~neurofuzzy.world.navigation.RobotConfig`   the robot and its navigation law
 ``tune``         :class:`~neurofuzzy.learn.tuning_phase.TuningSettings`  closed-loop tuning (CMA-ES), no expert
+``safety``       :class:`~neurofuzzy.learn.safety_phase.SafetySettings`  safety tuning of an unsafe kept controller
 ===============  ==================================================  ============================================
 
 ``train.py``'s options are made from this tree (``--lr`` is ``train.lr``, ``--robot-speed`` is ``robot.speed``),
@@ -29,6 +30,7 @@ from typing import Literal
 import torch
 
 from neurofuzzy.devices import device_problem
+from neurofuzzy.learn.safety_phase import SafetySettings
 from neurofuzzy.learn.training import TrainConfig
 from neurofuzzy.learn.tuning_phase import TuningSettings
 from neurofuzzy.settings import check_fields, markdown_tables, section, setting
@@ -64,6 +66,10 @@ def _shared(cfg: ControllerConfig) -> bool:
     return cfg.terms == "shared"
 
 
+def _constrained(cfg: ControllerConfig) -> bool:
+    return cfg.terms == "shared" and cfg.constraints
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """The controller trained: Table 1 in one of its two layouts (docs/interpretability.md)."""
@@ -74,6 +80,10 @@ class ControllerConfig:
     constraints: bool = setting(True, "keep shared terms a strong partition after every update (end terms at the "
                                 "universe edges, ordered, neighbours crossing)", applies=_shared,
                                 applies_text="--terms shared", legacy=False)  # fmt: skip
+    min_crossing: float = setting(0.0, "floor of every neighbouring pair's crossing, hence of each input's coverage "
+                                  "(0: the 0.0625 the width bounds give; 0.25 cost safety on the validation "
+                                  "suites, docs/interpretability.md)", "1", minimum=0, exclusive_maximum=1,
+                                  applies=_constrained, applies_text="--terms shared --constraints")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -95,6 +105,9 @@ class AggregationConfig:
                              "adding shipped:scenarios/cluttered-train.csv) driven besides the training drives' "
                              "own scenarios", flag="--aggregation-scenarios", metavar="PATHS",
                              applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
+    demo_share: float = setting(1.0, "DAgger's mixture: in round r the demonstrations carry at most demo_share^r "
+                                "of the sample weight (1: no cap)", "1", minimum=0, maximum=1,
+                                applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
     expert_margin: float = setting(2.0, "clearance the labelling expert keeps", "units", minimum=0,
                                    applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
 
@@ -108,9 +121,10 @@ class ValidationConfig:
 
     fraction: float = setting(0.2, "share of the drives held out for validation (whole drives)", "1",
                               flag="--validation-fraction", exclusive_minimum=0, exclusive_maximum=1)  # fmt: skip
-    scenarios: str = setting(f"{SHIPPED}scenarios/validation.csv,{SHIPPED}scenarios/cluttered-validation.csv",
-                             "closed-loop validation suites (comma-separated, one obstacle and cluttered); the "
-                             "round kept is the one that does best on them", flag="--validation-scenarios",
+    scenarios: str = setting(f"{SHIPPED}scenarios/validation.csv,{SHIPPED}scenarios/cluttered-validation.csv,"
+                             f"{SHIPPED}scenarios/stress-validation.csv",
+                             "closed-loop validation suites (comma-separated: one obstacle, cluttered, stress); "
+                             "the round kept is the one that does best on them", flag="--validation-scenarios",
                              metavar="PATHS")
     clearance_target: float = setting(1.0, "rounds are ranked by fewest collisions, most successes, then the "
                                       "worst clearance up to this, then SPL", "units")  # fmt: skip
@@ -139,6 +153,8 @@ class RunConfig:
     robot: RobotConfig = section(RobotConfig, "the robot and its navigation law", flag_prefix="robot-")
     tune: TuningSettings = section(TuningSettings, "closed-loop tuning after the fit and aggregation (docs/tuning.md)",
                                    flag_prefix="tune-")  # fmt: skip
+    safety: SafetySettings = section(SafetySettings, "no silent unsafe controller: safety tuning when the kept "
+                                     "controller collides on validation (docs/tuning.md)")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -56,7 +56,7 @@ from neurofuzzy.fuzzy.controller_file import save_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 from neurofuzzy.fuzzy.universes import sensor_controller, sensor_reach
-from neurofuzzy.learn.aggregation import aggregate, near_obstacle_weights
+from neurofuzzy.learn.aggregation import aggregate, demo_share_weights, near_obstacle_weights
 from neurofuzzy.learn.config import RunConfig
 from neurofuzzy.learn.run_folder import (
     RunFolderLock,
@@ -66,6 +66,7 @@ from neurofuzzy.learn.run_folder import (
     refuse_other_outputs,
     remove_stale_temporaries,
 )
+from neurofuzzy.learn.safety_phase import SafetyPhase, validation_collisions
 from neurofuzzy.learn.training import NumericalError, Trainer, TrainingData, TrainingDataError, evaluate_loss
 from neurofuzzy.learn.tuning_phase import TuningPhase
 from neurofuzzy.settings import (
@@ -126,6 +127,9 @@ class RunState:
     tuner: dict[str, Any] | None = None  # the tuning phase's state (CMA-ES included), after every generation
     tuned: dict[str, Any] = field(default_factory=dict)  # the tuned controller's validation metrics
     numerical_stop: dict[str, Any] | None = None  # where and why the run stopped on a non-finite number
+    safety: dict[str, Any] | None = None  # the safety phase's state, after every generation
+    validation: dict[str, Any] = field(default_factory=dict)  # the final controller's validation collisions
+    safe: dict[str, Any] = field(default_factory=dict)  # the safety-tuned controller's validation metrics
 
 
 @dataclass
@@ -139,7 +143,7 @@ class RunInputs:
     aggregation_scenarios: Scenarios  # the training drives' own scenarios, then the aggregation suite
     validation_scenarios: Scenarios
     start: FuzzyLayer  # the untrained controller (Table 1, in the layout of cfg.controller)
-    tuning_scenarios: Scenarios | None = None  # the suite the tuning candidates drive (--tune cmaes only)
+    tuning_scenarios: Scenarios | None = None  # the suites tuning candidates drive (--tune cmaes, safety tuning)
 
 
 def _training_data(demos: DemonstrationSet, cfg: RunConfig) -> TrainingData:
@@ -191,6 +195,16 @@ def input_paths(cfg: RunConfig) -> dict[str, list[Path]]:
     return found
 
 
+def _start_controller(cfg: RunConfig, dtype: torch.dtype, device: torch.device) -> FuzzyLayer:
+    """The untrained Table 1 in the run's layout, with its coverage floor (``--min-crossing``)."""
+    layer = sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot), dtype=dtype,
+                              device=device)  # fmt: skip
+    if cfg.controller.min_crossing and layer.shares_terms and layer.constrained:
+        layer.set_min_crossing(cfg.controller.min_crossing)
+        layer.constrain_()
+    return layer
+
+
 def load_inputs(cfg: RunConfig) -> RunInputs:
     """Read the drives, split them, read the scenario suites and the start controller; writes nothing.
 
@@ -213,10 +227,9 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
         val_demos=_training_data(split.validation, cfg),
         aggregation_scenarios=aggregation.to(device=device, dtype=dtype),
         validation_scenarios=load_suites(_paths(cfg.validation.scenarios)).to(device=device, dtype=dtype),
-        start=sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot),
-                                dtype=dtype, device=device),
+        start=_start_controller(cfg, dtype, device),
         tuning_scenarios=load_suites(_paths(cfg.tune.scenarios)).to(device=device)
-        if cfg.tune.method != "none" else None,
+        if cfg.tune.method != "none" or cfg.safety.tuning else None,
     )  # fmt: skip
 
 
@@ -532,9 +545,15 @@ class TrainingRun:
 
     def current_data(self) -> TrainingData:
         """Demonstrations plus every aggregated round. Sample weights are scaled to mean 1, so weighting shifts
-        the emphasis between samples without changing the step size of eq. 14–16 (manual, hybrid)."""
+        the emphasis between samples without changing the step size of eq. 14–16 (manual, hybrid).
+
+        DAgger's mixture (``--demo-share``): in round r the demonstrations carry at most ``demo_share ** r`` of
+        the total sample weight (:func:`~neurofuzzy.learn.aggregation.demo_share_weights`)."""
         parts = [TrainingData(a["inputs"], a["targets"], a.get("weights")) for a in self.state.aggregated]
-        data = TrainingData.concat([self.inputs.train_demos, *parts])
+        demos = self.inputs.train_demos
+        if parts and self.cfg.aggregation.demo_share < 1:
+            demos = demo_share_weights(demos, parts, self.cfg.aggregation.demo_share ** len(parts))
+        data = TrainingData.concat([demos, *parts])
         if data.weights is None:
             return data
         return TrainingData(data.inputs, data.targets, data.weights / data.weights.mean())
@@ -586,7 +605,8 @@ class TrainingRun:
             self._log_resume()
         else:
             self._start()
-        phases = {"fit": self._fit, "evaluate": self._evaluate, "aggregate": self._aggregate, "tune": self._tune}
+        phases = {"fit": self._fit, "evaluate": self._evaluate, "aggregate": self._aggregate, "tune": self._tune,
+                  "safety": self._safety}  # fmt: skip
         while self.state.phase != "done":
             phases[self.state.phase]()
             self.save_checkpoint()
@@ -666,7 +686,7 @@ class TrainingRun:
         if st.round < cfg.aggregation.rounds:
             st.phase = "aggregate"
         else:
-            st.phase = "tune" if cfg.tune.method != "none" else "done"
+            st.phase = "tune" if cfg.tune.method != "none" else "safety"
 
     def _aggregate(self) -> None:
         st, cfg = self.state, self.cfg
@@ -706,11 +726,60 @@ class TrainingRun:
                     "stopped": result.stopped, "validation_cost": result.validation["cost"],
                     "sigma": settings.sigma, "parameters": phase.param.dim}  # fmt: skip
         st.best_parameters = self._parameters()
+        st.phase = "safety"
         log.info(
             "tuned %d parameters (%s, best generation %d of %d) on the validation suite: success %.1f%%, "
             "collision %.1f%%, SPL %.3f", phase.param.dim, result.stopped, result.generation, result.generations,
             100 * metrics["success_rate"], 100 * metrics["collision_rate"], metrics["spl"],
         )  # fmt: skip
+
+    def _simulated_runs(self) -> int:
+        """Scenario runs (one robot, one scenario, to its end) the run has simulated: the validation suite per
+        round, the aggregation scenarios per aggregation, the tuning candidates and their validation."""
+        st, cfg = self.state, self.cfg
+        runs = len(self.inputs.validation_scenarios) * (len(st.rounds) + 1)  # + the start, measured "before"
+        runs += len(self.inputs.aggregation_scenarios) * (len(st.rounds) - 1)
+        if st.tuned:
+            n_tune = len(self.inputs.tuning_scenarios)
+            per_generation = cfg.tune.population * (min(cfg.tune.subset, n_tune) or n_tune)
+            runs += st.tuned["generations"] * (per_generation + 2 * len(self.inputs.validation_scenarios))
+        return runs
+
+    def _safety(self) -> None:
+        """No silent unsafe controller: if the kept controller collides on validation, tune it on the tuning
+        suites (:mod:`neurofuzzy.learn.safety_phase`), then drive validation again."""
+        st, cfg = self.state, self.cfg
+        self.layer.load_state_dict(st.best_parameters)
+        kept = st.tuned or st.rounds[st.best_round]
+        val = self.inputs.validation_scenarios
+        if kept["collision_rate"] == 0:
+            st.validation = {"collisions": 0, "scenarios": len(val), "ids": []}
+        else:
+            st.validation = validation_collisions(self.layer, val, cfg.robot)
+        st.validation["collisions_kept"] = st.validation["collisions"]
+        if st.validation["collisions"] and cfg.safety.tuning:
+            log.info("the kept controller collides in %d of %d validation scenarios: safety tuning on the tuning "
+                     "suites (%d scenarios)", st.validation["collisions"], len(val),
+                     len(self.inputs.tuning_scenarios))  # fmt: skip
+            phase = SafetyPhase(self.layer, cfg.safety, self.inputs.tuning_scenarios, cfg.robot, cfg.seed,
+                                margin=cfg.validation.clearance_target)  # fmt: skip
+
+            def save(state: dict[str, Any]) -> None:
+                st.safety = state
+                self.save_checkpoint()
+
+            summary = phase.run(st.safety, save, budget_runs=int(cfg.safety.budget * self._simulated_runs()))
+            metrics = self._measured()
+            st.safe = {**metrics, **summary}
+            st.best_parameters = self._parameters()
+            after = validation_collisions(self.layer, val, cfg.robot)
+            st.validation.update(collisions=after["collisions"], ids=after["ids"], safety_tuning=summary)
+            log.info(
+                "safety tuning (%s; %d generations, tuning-suite collisions %d -> %d): validation success %.1f%%, "
+                "collisions %d of %d, SPL %.3f", summary["stopped"], summary["generations"],
+                summary["tuning_collisions_before"], summary["tuning_collisions_after"],
+                100 * metrics["success_rate"], after["collisions"], len(val), metrics["spl"],
+            )  # fmt: skip
         st.phase = "done"
 
     def finish(self) -> dict[str, Any]:
@@ -724,7 +793,7 @@ class TrainingRun:
             raise TrainingStoppedError(f"the kept controller's {', '.join(bad)} are not finite; nothing was written "
                                   f"(the checkpoint in {self.out} is kept)")  # fmt: skip
         self.layer.load_state_dict(st.best_parameters)
-        best = st.tuned or st.rounds[st.best_round]
+        best = st.safe or st.tuned or st.rounds[st.best_round]
         after = {"imitation_rmse_deg": best["imitation_rmse_deg"], "closed_loop": {k: best[k] for k in METRIC_KEYS}}
         save_controller(self.layer, self.out / "controller.json")
         exports = self.export()
@@ -739,6 +808,7 @@ class TrainingRun:
             "elapsed_s": st.elapsed_s + time.perf_counter() - self._clock,
             "expert_labels": sum(len(a["targets"]) for a in st.aggregated),
             "tuning": st.tuned or None,
+            "validation": st.validation or None,
             "exports": sorted(exports),
             "interpretability": interpretability_report(self.layer),
         }
