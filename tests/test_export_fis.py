@@ -116,7 +116,7 @@ def test_paper_table_is_written_with_shared_terms():
     assert lines.count("NumMFs=7") == 1 and lines.count("NumMFs=3") == 1 and lines.count("NumMFs=15") == 1
     rules = lines[lines.index("[Rules]") + 1:]
     assert len(rules) == 21
-    assert rules[0] == "1 1, 11 (1) : 1"  # S/LL -> APP, the example of design.md §6
+    assert rules[0] == "1 1, 11 (1) : 1"  # S/LL -> APP, the example of docs/design.md §6
     for n, line in enumerate(rules):
         i, j = divmod(n, 7)
         assert line == f"{j + 1} {i + 1}, {LABELS.index(TABLE_1[i][j]) + 1} (1) : 1"

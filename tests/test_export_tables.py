@@ -15,7 +15,7 @@ from neurofuzzy.fuzzy.extraction import extract_rules
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 from tests.test_export_fis import trained_like
 
-# Table 1 of design.md §1, typed out as the CSV it must become.
+# Table 1 of docs/design.md §1, typed out as the CSV it must become.
 PAPER_CSV = """d_obs \\ theta_obs,LL,ML,SL,EZ,SR,MR,LR
 S,APP,MP,AGP,TGN,AGN,MN,APN
 M,TPP,APP,MP,GN,MN,APN,TPN

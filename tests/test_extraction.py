@@ -14,7 +14,7 @@ from neurofuzzy.fuzzy.extraction import (
 )
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 
-# Table 1 as printed in design.md §1 (written out here, independently of data/paper_controller.json).
+# Table 1 as printed in docs/design.md §1 (written out here, independently of data/paper_controller.json).
 TABLE_1 = (
     ("APP", "MP", "AGP", "TGN", "AGN", "MN", "APN"),
     ("TPP", "APP", "MP", "GN", "MN", "APN", "TPN"),

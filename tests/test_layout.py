@@ -46,7 +46,7 @@ def offending(folder: str, forbidden: tuple[str, ...]) -> list[str]:
 
 def test_the_walker_sees_imports():
     found = imports(PACKAGE / "learn" / "pipeline.py")
-    assert "neurofuzzy.world.drives" in found and "neurofuzzy.export" in found  # the latter inside a method
+    assert "neurofuzzy.world.expert" in found and "neurofuzzy.export" in found  # the latter inside a method
     assert len(MODULES) > 30
 
 
@@ -66,3 +66,13 @@ def test_the_package_never_imports_the_scripts(script):
     bad = [f"{p.relative_to(PACKAGE.parent)}" for p in MODULES
            if any(m == script or m.startswith(script + ".") for m in imports(p))]  # fmt: skip
     assert bad == []
+
+
+#: A package module longer than this holds more than one job (split it: a file format, a generator, a phase).
+MAX_MODULE_LINES = 500
+
+
+def test_no_package_module_is_longer_than_the_limit():
+    lengths = {module_name(p): len(p.read_text(encoding="utf-8").splitlines()) for p in MODULES}
+    long = {name: n for name, n in lengths.items() if n > MAX_MODULE_LINES}
+    assert long == {}, f"modules over {MAX_MODULE_LINES} lines: {long}"

@@ -52,7 +52,7 @@ def keep_rules(layer: FuzzyLayer, keep: np.ndarray) -> FuzzyLayer:
     index = torch.as_tensor(np.asarray(keep, dtype=np.int64), device=layer.singletons.device)
     factory = {"dtype": layer.singletons.dtype, "device": layer.singletons.device}
     common = {"width_floor": layer.width_floor, "membership": layer.membership, "order": layer.order, **factory}
-    if isinstance(layer, SharedTermLayer):
+    if layer.shares_terms:
         table = (layer.rule_index - torch.tensor(layer.offsets[:-1], device=index.device))[index]
         new = SharedTermLayer(layer.term_counts, table.cpu(), layer.n_outputs, constrained=False, **common)
         for name in ("term_centres", "term_widths", "term_slopes"):

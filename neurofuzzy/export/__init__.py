@@ -1,4 +1,4 @@
-"""Exports of a (tuned) controller: rule tables, MATLAB/Octave ``.fis`` and fuzzylite ``.fll`` (design.md §6).
+"""Exports of a (tuned) controller: rule tables, MATLAB/Octave ``.fis`` and fuzzylite ``.fll`` (docs/design.md §6).
 
 ``export_all(layer, out_dir)`` writes, each atomically:
 

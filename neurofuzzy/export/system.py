@@ -1,6 +1,6 @@
 """A tool-neutral description of a zero-order TS controller, from which the .fis and .fll texts are written.
 
-Two term layouts (design.md §6):
+Two term layouts (docs/design.md §6):
 
 - **shared terms**: an input keeps its preset terms (LL ... LR, S M L) when every rule's Gaussian on it still
   equals its preset term exactly; the output keeps the 15 labels when every singleton still equals its preset

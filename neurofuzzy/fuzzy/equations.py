@@ -1,7 +1,7 @@
 """The paper's learning rule: the gradients of eq. 17 and the updates of eq. 14–16, without autograd.
 
 For the loss V = (1/B) sum_b w_b * 1/2 sum_k (y_bk - y_dbk)^2 (sample weights w_b default to 1, then V is the
-mean of design.md §1), with normalised firing strengths phi_bn = u_bn / sum_n u_bn, eq. 17 reads
+mean of docs/design.md §1), with normalised firing strengths phi_bn = u_bn / sum_n u_bn, eq. 17 reads
 
     dV/dc_nk = (1/B) sum_b w_b (y_bk - y_dbk) phi_bn
     dV/da_nm = (1/B) sum_b w_b phi_bn g_bn (x_bm - a_nm) / b_nm^2

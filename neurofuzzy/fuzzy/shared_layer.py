@@ -399,6 +399,6 @@ def constrain_(layer: FuzzyLayer) -> None:
     """After an update: :meth:`FuzzyLayerBase.constrain_` (the width floor, and the partition of shared terms),
     and the singletons kept in the output universe (:func:`singleton_bounds`; a shared layer does it itself)."""
     layer.constrain_()
-    if not isinstance(layer, SharedTermLayer):
+    if not layer.shares_terms:
         clamp_singletons_(layer, layer.singletons.data)
 

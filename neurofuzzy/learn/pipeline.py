@@ -38,14 +38,11 @@ non-finite numbers is ever written.
 
 from __future__ import annotations
 
-import contextlib
-import copy
 import json
 import logging
-import math
 import time
 from collections.abc import Iterable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -55,9 +52,17 @@ from neurofuzzy.atomic import atomic_path, write_text_atomic
 from neurofuzzy.fuzzy.controller_file import save_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
-from neurofuzzy.fuzzy.universes import sensor_controller, sensor_reach
-from neurofuzzy.learn.aggregation import aggregate, demo_share_weights, near_obstacle_weights
+from neurofuzzy.learn.aggregation import demo_share_weights
 from neurofuzzy.learn.config import RunConfig
+from neurofuzzy.learn.resume import (  # noqa: F401 - re-exported: train.py and the tests import them from here
+    _flag_of,
+    _get,
+    read_checkpoint,
+    refuse_unused,
+    repaired_config,
+    resume_config,
+    saved_config,
+)
 from neurofuzzy.learn.run_folder import (
     RunFolderLock,
     check_folder_path,
@@ -66,295 +71,33 @@ from neurofuzzy.learn.run_folder import (
     refuse_other_outputs,
     remove_stale_temporaries,
 )
-from neurofuzzy.learn.safety_phase import SafetyPhase, validation_collisions
-from neurofuzzy.learn.training import NumericalError, Trainer, TrainingData, TrainingDataError, evaluate_loss
-from neurofuzzy.learn.tuning_phase import TuningPhase
+from neurofuzzy.learn.run_inputs import _paths, _training_data, input_paths, load_inputs  # noqa: F401
+from neurofuzzy.learn.run_phases import ClosedLoopPhases
+from neurofuzzy.learn.run_report import _final_scalars, _jsonable, _non_finite_entries, _smaller, summary_table
+from neurofuzzy.learn.run_state import (  # noqa: F401
+    CHECKPOINT,
+    CheckpointError,
+    NoLearnableDataError,
+    OptionError,
+    RunInputs,
+    RunState,
+    TrainingStoppedError,
+)
+from neurofuzzy.learn.training import NumericalError, Trainer, TrainingData, evaluate_loss
 from neurofuzzy.settings import (
     ConfigError,
     find_setting,
     format_value,
-    from_dict,
-    from_flat,
-    replace_settings,
     to_dict,
-    unused_settings,
 )
-from neurofuzzy.shipped import resolve_path
-from neurofuzzy.world.drives import DemonstrationSet, LoadSummary, Split, load_demonstrations, split_by_drive
-from neurofuzzy.world.evaluation import evaluate_controller, format_table
+from neurofuzzy.world.evaluation import evaluate_controller
 from neurofuzzy.world.expert import ScriptedExpert
 from neurofuzzy.world.metrics import METRIC_KEYS
-from neurofuzzy.world.scenarios import Scenarios, load_suites
 
 log = logging.getLogger("neurofuzzy.train")
 
-CHECKPOINT = "checkpoint.pt"
-
-
-class OptionError(ValueError):
-    """An option that cannot be honoured: given with ``--resume`` where it would change the result, or given
-    where the other settings leave it unused; the message names it."""
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be resumed from (empty, truncated, not a torch file, not a run's)."""
-
-
-class NoLearnableDataError(ValueError):
-    """Data that gives the fit nothing to learn from, or no drive to validate on; the message names the data."""
-
-
-class TrainingStoppedError(RuntimeError):
-    """The run stopped on a non-finite loss, gradient or parameter; the message (one line) says where, why and how
-    to resume. The checkpoint of the last good epoch is kept and records the stop (:attr:`RunState.numerical_stop`),
-    so ``--resume`` may then change the ``train`` settings."""
-
-
-@dataclass
-class RunState:
-    """Where a run is; saved in the checkpoint (tensors, numbers, strings, lists and dicts only)."""
-
-    phase: str = "fit"
-    round: int = 0
-    aggregated: list[dict[str, torch.Tensor]] = field(default_factory=list)
-    rounds: list[dict[str, Any]] = field(default_factory=list)
-    best_round: int = -1
-    best_key: list[float] = field(default_factory=list)
-    best_parameters: dict[str, torch.Tensor] | None = None
-    before: dict[str, Any] = field(default_factory=dict)
-    elapsed_s: float = 0.0
-    changes: list[str] = field(default_factory=list)  # settings changed on resume, with when
-    tuner: dict[str, Any] | None = None  # the tuning phase's state (CMA-ES included), after every generation
-    tuned: dict[str, Any] = field(default_factory=dict)  # the tuned controller's validation metrics
-    numerical_stop: dict[str, Any] | None = None  # where and why the run stopped on a non-finite number
-    safety: dict[str, Any] | None = None  # the safety phase's state, after every generation
-    validation: dict[str, Any] = field(default_factory=dict)  # the final controller's validation collisions
-    safe: dict[str, Any] = field(default_factory=dict)  # the safety-tuned controller's validation metrics
-
-
-@dataclass
-class RunInputs:
-    """Everything a run reads before it starts (:func:`load_inputs`), on the run's device and in its dtype."""
-
-    data_summary: LoadSummary
-    split: Split
-    train_demos: TrainingData  # (S, 2) inputs, (S, 1) targets, (S,) weights of the training drives
-    val_demos: TrainingData  # ... of the validation drives
-    aggregation_scenarios: Scenarios  # the training drives' own scenarios, then the aggregation suite
-    validation_scenarios: Scenarios
-    start: FuzzyLayer  # the untrained controller (Table 1, in the layout of cfg.controller)
-    tuning_scenarios: Scenarios | None = None  # the suites tuning candidates drive (--tune cmaes, safety tuning)
-
-
-def _training_data(demos: DemonstrationSet, cfg: RunConfig) -> TrainingData:
-    inputs, targets = demos.inputs, demos.targets
-    weights = near_obstacle_weights(inputs[:, 1], cfg.data.near_weight, cfg.data.near_distance)
-    try:
-        return TrainingData(inputs, targets, weights)
-    except TrainingDataError as e:  # name the drive file and row of the bad sample
-        if e.sample is None:
-            raise
-        i = e.sample
-        path, row = demos.paths[int(demos.drive_index[i])], int(demos.row_index[i])
-        values = ", ".join(f"{v:g}" for v in [*inputs[i].tolist(), *targets[i].tolist()])
-        raise TrainingDataError(f"{path}: row {row}: the sample (theta_obs, d_obs, theta_rep) = ({values}) is not "
-                                "finite") from None  # fmt: skip
-
-
-def _learnable(summary: LoadSummary, cfg: RunConfig, split: Split) -> None:
-    """Refuse data with no sample to fit, or no validation sample (unless ``--allow-no-validation``)."""
-    if summary.samples == 0 or len(split.train) == 0:
-        part = summary if summary.samples == 0 else split.train.summary
-        which = "" if summary.samples == 0 else "training "
-        why = (f"the obstacle is never in view in their {part.rows} rows" if part.seen == 0
-               else f"every row where the obstacle is seen was left out ({part})")  # fmt: skip
-        raise NoLearnableDataError(f"{cfg.data.demos}: no learnable sample in the {part.drives} {which}drives: "
-                                   f"{why}")  # fmt: skip
-    if len(split.validation) == 0 and not cfg.data.allow_no_validation:
-        n = split.validation.n_drives
-        drives = "validation drive holds" if n == 1 else f"{n} validation drives hold"
-        raise NoLearnableDataError(
-            f"{cfg.data.demos}: the {drives} no learnable sample "
-            f"({split.validation.summary}); add drives, change --seed, or pass --allow-no-validation"
-        )
-
-
-def _paths(value: str) -> list[Path]:
-    """A comma-separated list of path settings (``shipped:NAME`` allowed) as paths on disk."""
-    return [resolve_path(part.strip()) for part in value.split(",") if part.strip()]
-
-
-def input_paths(cfg: RunConfig) -> dict[str, list[Path]]:
-    """Every file or folder the run reads, by option (for :func:`refuse_inputs_among_outputs`)."""
-    names = {"data.demos": cfg.data.demos, "aggregation.scenarios": cfg.aggregation.scenarios,
-             "validation.scenarios": cfg.validation.scenarios, "tune.scenarios": cfg.tune.scenarios}  # fmt: skip
-    found = {}
-    for path, value in names.items():
-        with contextlib.suppress(OSError):  # a shipped name that does not exist is reported when it is read
-            found[find_setting(RunConfig, path=path).flag] = _paths(value)
-    return found
-
-
-def _start_controller(cfg: RunConfig, dtype: torch.dtype, device: torch.device) -> FuzzyLayer:
-    """The untrained Table 1 in the run's layout, with its coverage floor (``--min-crossing``)."""
-    layer = sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot), dtype=dtype,
-                              device=device)  # fmt: skip
-    if cfg.controller.min_crossing and layer.shares_terms and layer.constrained:
-        layer.set_min_crossing(cfg.controller.min_crossing)
-        layer.constrain_()
-    return layer
-
-
-def load_inputs(cfg: RunConfig) -> RunInputs:
-    """Read the drives, split them, read the scenario suites and the start controller; writes nothing.
-
-    Raises:
-        DriveFileError, ScenarioFileError, ControllerFileError, FileNotFoundError: a bad or missing input.
-    """
-    dtype, device = cfg.torch_dtype, torch.device(cfg.device)
-    data = load_demonstrations(resolve_path(cfg.data.demos), cfg.robot, dtype=dtype, device=device)
-    try:
-        split = split_by_drive(data, cfg.validation.fraction, cfg.seed,
-                               allow_no_validation=cfg.data.allow_no_validation)  # fmt: skip
-    except ValueError as e:
-        raise NoLearnableDataError(f"{cfg.data.demos}: {e}") from None
-    _learnable(data.summary, cfg, split)
-    aggregation = Scenarios.concat([split.train.scenarios(), load_suites(_paths(cfg.aggregation.scenarios))])
-    return RunInputs(
-        data_summary=data.summary,
-        split=split,
-        train_demos=_training_data(split.train, cfg),
-        val_demos=_training_data(split.validation, cfg),
-        aggregation_scenarios=aggregation.to(device=device, dtype=dtype),
-        validation_scenarios=load_suites(_paths(cfg.validation.scenarios)).to(device=device, dtype=dtype),
-        start=_start_controller(cfg, dtype, device),
-        tuning_scenarios=load_suites(_paths(cfg.tune.scenarios)).to(device=device)
-        if cfg.tune.method != "none" or cfg.safety.tuning else None,
-    )  # fmt: skip
-
-
-# --- resuming ------------------------------------------------------------------------------------------------
-
-
-def read_checkpoint(out: str | Path) -> dict[str, Any]:
-    """The checkpoint of the run in ``out`` (``torch.load(weights_only=True)``).
-
-    Raises:
-        FileNotFoundError: there is none.
-        CheckpointError: it is empty, truncated, not a torch file or not the checkpoint of a run.
-    """
-    path = Path(out) / CHECKPOINT
-    if not path.is_file():
-        raise FileNotFoundError(f"{path}: no checkpoint to resume from")
-    if path.stat().st_size == 0:
-        raise CheckpointError(f"{path}: the checkpoint is empty; it cannot be resumed (start a new run)")
-    try:
-        doc = torch.load(path, weights_only=True)
-    except Exception:  # torch raises RuntimeError, EOFError, pickle and zip errors for a damaged file
-        raise CheckpointError(f"{path}: cannot be read as a checkpoint (truncated, or not a torch file); it cannot "
-                              "be resumed (start a new run)") from None  # fmt: skip
-    missing = [k for k in ("run_config", "trainer", "run") if not isinstance(doc, dict) or k not in doc]
-    if missing:
-        raise CheckpointError(f"{path}: not the checkpoint of a training run (no {', '.join(missing)})")
-    return doc
-
-
-def saved_config(checkpoint: Mapping[str, Any]) -> RunConfig:
-    """The configuration a checkpoint was written with (nested; flat in checkpoints of older versions)."""
-    doc = checkpoint["run_config"]
-    if any(isinstance(v, Mapping) for v in doc.values()):
-        return from_dict(RunConfig, doc, "checkpoint run_config")
-    return from_flat(RunConfig, doc, saved=True)
-
-
-def repaired_config(checkpoint: Mapping[str, Any], given: Mapping[str, Any]) -> tuple[RunConfig, list[str]]:
-    """:func:`saved_config`, where each saved value that is no longer valid (``lr: inf``, saved by a version that
-    took it) is replaced by the value given again (``given``: dotted path -> value); returns it and one line per
-    replacement. Raises :class:`ConfigError` for an invalid saved value not given again."""
-    doc = copy.deepcopy(dict(checkpoint["run_config"]))
-    replaced: list[str] = []
-    while True:
-        try:
-            return saved_config({"run_config": doc}), replaced
-        except ConfigError as e:
-            path = e.name.removeprefix("checkpoint run_config.")
-            *sections, name = path.split(".")
-            owner = doc
-            for part in sections:
-                owner = owner.get(part) if isinstance(owner, dict) else None
-            if path not in given or not isinstance(owner, dict) or owner.get(name) == given[path]:
-                raise
-            flag = find_setting(RunConfig, path=path).flag
-            replaced.append(f"{flag} {format_value(given[path])} (the saved {format_value(owner[name])} is no longer "
-                            f"valid: {e.problem})")  # fmt: skip
-            owner[name] = given[path]
-
-
-def refuse_unused(cfg: RunConfig, given: Iterable[str]) -> None:
-    """Refuse a setting given explicitly (dotted paths) that ``cfg``'s other values leave unused (``--lr`` with
-    ``--method manual``): silently ignoring it would mislead."""
-    for s, when in unused_settings(cfg, set(given)):
-        raise OptionError(f"{s.flag} is used only with {when}; it would be ignored here")
-
-
-def resume_config(saved: RunConfig, given: Mapping[str, Any], state: RunState) -> tuple[RunConfig, list[str]]:
-    """The configuration a resumed run continues with: the saved one, with the options given again applied
-    where that is sound; returns it and one line per change (for the log).
-
-    ``given`` maps dotted paths to values (the options given on the command line). A setting whose
-    ``on_resume`` is ``apply`` (output folder, threads, TensorBoard) takes the given value; ``extend``
-    (``--epochs``, ``--aggregate``) may grow, while the run is not finished; any other given value that differs
-    from the saved one raises :class:`OptionError` naming its option.
-    """
-    values: dict[str, Any] = {}
-    changes: list[str] = []
-    where = f"round {state.round}, phase {state.phase}"
-    for path, value in given.items():
-        s = find_setting(RunConfig, path=path)
-        old = _get(saved, path)
-        if value == old:
-            continue
-        policy = s.meta["on_resume"]
-        if state.numerical_stop and path.startswith("train.") and policy == "refuse":
-            policy = "apply"  # the run cannot go on as it was: its train settings may change
-        was = f"{s.flag} {format_value(value)}: the run was started with {format_value(old)}"
-        if policy == "refuse":
-            raise OptionError(f"{was}; --resume continues a run with its own settings (start a new run to change "
-                              "it; the train settings may change after a numerical stop)")
-        if policy == "extend":
-            if state.phase == "done":
-                raise OptionError(f"{was} and has finished; start a new run to train longer")
-            if value < old:
-                raise OptionError(f"{was}; --resume can extend it, not shorten it")
-        values[path] = value
-        if path != "out":
-            changes.append(f"{s.flag} {format_value(value)} (was {format_value(old)}) from {where} on")
-    cfg = replace_settings(saved, values)
-    refuse_unused(cfg, given)
-    return cfg, changes
-
-
-def _flag_of(path: str) -> str:
-    try:
-        return find_setting(RunConfig, path=path).flag
-    except KeyError:
-        return "the option"
-
-
-def _get(cfg: Any, path: str) -> Any:
-    for part in path.split("."):
-        cfg = getattr(cfg, part)
-    return cfg
-
 
 # --- the run -------------------------------------------------------------------------------------------------
-
-
-def _round_key(metrics: dict[str, Any], clearance_target: float) -> list[float]:
-    """Ordering of rounds on the validation suite: fewer collisions, then more successes, then the smallest
-    clearance over the suite up to ``clearance_target`` (units), then higher SPL."""
-    clearance = metrics["min_clearance"] if metrics["min_clearance"] is not None else -math.inf
-    return [-metrics["collision_rate"], metrics["success_rate"], min(clearance, clearance_target), metrics["spl"]]
 
 
 class _EpochRelay:
@@ -368,7 +111,7 @@ class _EpochRelay:
         self.run.save_checkpoint()
 
 
-class TrainingRun:
+class TrainingRun(ClosedLoopPhases):
     """One ``train.py`` run in ``cfg.out``; :meth:`run` does it all (or the rest of it, after a resume).
 
     Args:
@@ -666,122 +409,6 @@ class TrainingRun:
                  rmse)  # fmt: skip
         st.phase = "evaluate"
 
-    def _evaluate(self) -> None:
-        st, cfg = self.state, self.cfg
-        metrics = self._measured()
-        metrics["samples"] = len(self.inputs.train_demos) + sum(len(a["targets"]) for a in st.aggregated)
-        metrics["best_epoch"] = self.trainer.state.best_epoch
-        st.rounds.append(metrics)
-        key = _round_key(metrics, cfg.validation.clearance_target)
-        if not st.best_key or key > st.best_key:
-            st.best_round, st.best_key = st.round, key
-            st.best_parameters = self._parameters()
-        log.info(
-            "round %d on the validation suite: success %.1f%%, collision %.1f%%, SPL %.3f, imitation RMSE %.2f deg",
-            st.round, 100 * metrics["success_rate"], 100 * metrics["collision_rate"], metrics["spl"],
-            metrics["imitation_rmse_deg"],
-        )  # fmt: skip
-        scalars = {f"closed_loop/{k}": float(v) for k, v in metrics.items() if _is_number(v)}
-        self._after_checkpoint.append(("on_round_end", st.round, self.layer, scalars))
-        if st.round < cfg.aggregation.rounds:
-            st.phase = "aggregate"
-        else:
-            st.phase = "tune" if cfg.tune.method != "none" else "safety"
-
-    def _aggregate(self) -> None:
-        st, cfg = self.state, self.cfg
-        scenarios = self.inputs.aggregation_scenarios
-        samples, stats = aggregate(self.layer, scenarios, self.expert, cfg.robot, cfg.aggregation.stride)
-        weights = near_obstacle_weights(samples.inputs[:, 1], cfg.data.near_weight, cfg.data.near_distance)
-        entry = {"inputs": samples.inputs, "targets": samples.targets}
-        if weights is not None:
-            entry["weights"] = weights
-        st.aggregated.append(entry)
-        log.info(
-            "round %d: aggregated %d expert labels from %d scenarios (success %.1f%%, collision %.1f%%)",
-            st.round + 1, len(samples), len(scenarios), 100 * stats["success_rate"], 100 * stats["collision_rate"],
-        )  # fmt: skip
-        st.round += 1
-        st.phase = "fit"
-        self.trainer.new_fit()
-
-    def _tune(self) -> None:
-        """Closed-loop tuning from the best round's controller; the tuned one becomes the result."""
-        st, cfg = self.state, self.cfg
-        self.layer.load_state_dict(st.best_parameters)
-        settings = cfg.tune.resolved(after_aggregation=cfg.aggregation.rounds > 0)
-        phase = TuningPhase(self.layer, settings, self.inputs.tuning_scenarios, self.inputs.validation_scenarios,
-                            cfg.robot, cfg.seed, callbacks=self.tuning_callbacks)  # fmt: skip
-
-        def save(tuner_state: dict[str, Any]) -> None:
-            st.tuner = tuner_state
-            self.save_checkpoint()
-
-        result = phase.run(st.tuner, save)
-        if bad := _non_finite_entries(self.layer.state_dict()):
-            raise TrainingStoppedError(f"tuning: the best candidate (generation {result.generation}) has non-finite "
-                                  f"{', '.join(bad)}; nothing was written (the checkpoint in {self.out} is kept)")
-        metrics = self._measured()
-        st.tuned = {**metrics, "generation": result.generation, "generations": result.generations,
-                    "stopped": result.stopped, "validation_cost": result.validation["cost"],
-                    "sigma": settings.sigma, "parameters": phase.param.dim}  # fmt: skip
-        st.best_parameters = self._parameters()
-        st.phase = "safety"
-        log.info(
-            "tuned %d parameters (%s, best generation %d of %d) on the validation suite: success %.1f%%, "
-            "collision %.1f%%, SPL %.3f", phase.param.dim, result.stopped, result.generation, result.generations,
-            100 * metrics["success_rate"], 100 * metrics["collision_rate"], metrics["spl"],
-        )  # fmt: skip
-
-    def _simulated_runs(self) -> int:
-        """Scenario runs (one robot, one scenario, to its end) the run has simulated: the validation suite per
-        round, the aggregation scenarios per aggregation, the tuning candidates and their validation."""
-        st, cfg = self.state, self.cfg
-        runs = len(self.inputs.validation_scenarios) * (len(st.rounds) + 1)  # + the start, measured "before"
-        runs += len(self.inputs.aggregation_scenarios) * (len(st.rounds) - 1)
-        if st.tuned:
-            n_tune = len(self.inputs.tuning_scenarios)
-            per_generation = cfg.tune.population * (min(cfg.tune.subset, n_tune) or n_tune)
-            runs += st.tuned["generations"] * (per_generation + 2 * len(self.inputs.validation_scenarios))
-        return runs
-
-    def _safety(self) -> None:
-        """No silent unsafe controller: if the kept controller collides on validation, tune it on the tuning
-        suites (:mod:`neurofuzzy.learn.safety_phase`), then drive validation again."""
-        st, cfg = self.state, self.cfg
-        self.layer.load_state_dict(st.best_parameters)
-        kept = st.tuned or st.rounds[st.best_round]
-        val = self.inputs.validation_scenarios
-        if kept["collision_rate"] == 0:
-            st.validation = {"collisions": 0, "scenarios": len(val), "ids": []}
-        else:
-            st.validation = validation_collisions(self.layer, val, cfg.robot)
-        st.validation["collisions_kept"] = st.validation["collisions"]
-        if st.validation["collisions"] and cfg.safety.tuning:
-            log.info("the kept controller collides in %d of %d validation scenarios: safety tuning on the tuning "
-                     "suites (%d scenarios)", st.validation["collisions"], len(val),
-                     len(self.inputs.tuning_scenarios))  # fmt: skip
-            phase = SafetyPhase(self.layer, cfg.safety, self.inputs.tuning_scenarios, cfg.robot, cfg.seed,
-                                margin=cfg.validation.clearance_target)  # fmt: skip
-
-            def save(state: dict[str, Any]) -> None:
-                st.safety = state
-                self.save_checkpoint()
-
-            summary = phase.run(st.safety, save, budget_runs=int(cfg.safety.budget * self._simulated_runs()))
-            metrics = self._measured()
-            st.safe = {**metrics, **summary}
-            st.best_parameters = self._parameters()
-            after = validation_collisions(self.layer, val, cfg.robot)
-            st.validation.update(collisions=after["collisions"], ids=after["ids"], safety_tuning=summary)
-            log.info(
-                "safety tuning (%s; %d generations, tuning-suite collisions %d -> %d): validation success %.1f%%, "
-                "collisions %d of %d, SPL %.3f", summary["stopped"], summary["generations"],
-                summary["tuning_collisions_before"], summary["tuning_collisions_after"],
-                100 * metrics["success_rate"], after["collisions"], len(val), metrics["spl"],
-            )  # fmt: skip
-        st.phase = "done"
-
     def finish(self) -> dict[str, Any]:
         """Restore the best round, write controller.json, the exports and metrics.json; return the metrics.
 
@@ -824,52 +451,6 @@ class TrainingRun:
         from neurofuzzy.export import export_all
 
         return [str(p.name) for p in export_all(self.layer, self.out).values()]
-
-
-def _non_finite_entries(parameters: Mapping[str, torch.Tensor]) -> list[str]:
-    """The names of the parameters holding a non-finite value."""
-    return [k for k, v in parameters.items() if not bool(torch.isfinite(v).all())]
-
-
-def _smaller(value: float, default: float) -> str:
-    """An example of a smaller step size: the default where the value is far above it, else a tenth."""
-    if not value > 0:
-        return "X"
-    return f"{default:g}" if 0 < default < value / 10 else f"{value / 10:g}"
-
-
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool)
-
-
-def _final_scalars(metrics: dict[str, Any]) -> dict[str, float]:
-    out = {}
-    for when in ("before", "after"):
-        out[f"{when}/imitation_rmse_deg"] = metrics[when]["imitation_rmse_deg"]
-        for k, v in metrics[when]["closed_loop"].items():
-            if _is_number(v):
-                out[f"{when}/{k}"] = float(v)
-    return out
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
-def summary_table(metrics: dict[str, Any]) -> str:
-    """The end-of-run table: imitation RMSE and the closed-loop metrics, before and after training."""
-    rows = []
-    for when in ("before", "after"):
-        row = dict(metrics[when]["closed_loop"])
-        row["controller"] = f"{when} (RMSE {metrics[when]['imitation_rmse_deg']:.2f} deg)"
-        rows.append(row)
-    return format_table(rows)
 
 
 __all__ = [

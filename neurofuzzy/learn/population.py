@@ -128,7 +128,7 @@ class PopulationResult(NamedTuple):
 
     @property
     def spl(self) -> torch.Tensor:
-        """``(P, S)``: success * L_opt / max(L_opt, L), design.md §5 (its mean over S is the suite's SPL)."""
+        """``(P, S)``: success * L_opt / max(L_opt, L), docs/design.md §5 (its mean over S is the suite's SPL)."""
         l_opt = self.l_opt.to(self.path_length)
         return torch.where(self.success, l_opt / torch.maximum(l_opt, self.path_length), 0.0)
 

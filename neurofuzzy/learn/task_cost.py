@@ -12,7 +12,7 @@ weight / option     unit                meaning
 ==================  ==================  ===========================================================================
 ``collision``       cost per unit rate  5: one collision in 300 scenarios costs 5/300 = 0.017, what losing 0.017
                                         of SPL costs
-``spl``             cost per unit SPL   1: SPL_i = success · L_opt / max(L_opt, L) (design.md §5); a timeout or a
+``spl``             cost per unit SPL   1: SPL_i = success · L_opt / max(L_opt, L) (docs/design.md §5); a timeout or a
                                         collision has SPL_i = 0, so it pays the full 1 here too
 ``clearance``       cost per unit²      2: a barrier on each run's smallest clearance to the obstacle surface
 ``margin``          units               1: clearance below this is penalised, quadratically in the shortfall

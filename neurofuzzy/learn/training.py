@@ -1,4 +1,4 @@
-"""One trainer, two gradient sources (design.md §7): the paper's eq. 17 or autograd, and Jang's hybrid rule.
+"""One trainer, two gradient sources (docs/design.md §7): the paper's eq. 17 or autograd, and Jang's hybrid rule.
 
 Both sources fill ``p.grad`` — autograd by ``loss.backward()``, the paper's rule by writing eq. 17 into
 ``p.grad`` under ``no_grad`` — so one ``optimizer.step()`` loop serves both. With ``method="manual"`` the

@@ -1,4 +1,4 @@
-"""Drive files (design.md §4): the CSV format, its reader and its atomic writer.
+"""Drive files (docs/design.md §4): the CSV format, its reader and its atomic writer.
 
 A **drive file** is a CSV, one row per time step, angles in radians (REP 103) except the fuzzy inputs. Row ``i``
 holds the pose *before* step ``i`` and the steering angle commanded at it:
@@ -259,7 +259,7 @@ def _check_plausible(values: Mapping[str, np.ndarray], path: Path) -> None:
         if column in values and (row := _first(np.abs(values[column]) > limit)) is not None:
             raise DriveFileError(
                 f"{_where(path, row, column)}: {plain(values[column][row])} is not an angle in radians "
-                f"(|{column}| <= {bound} expected); drive files hold radians (design.md §4): was it written in "
+                f"(|{column}| <= {bound} expected); drive files hold radians (docs/design.md §4): was it written in "
                 f"degrees?"
             )
     if LIMIT_COLUMN in values and (row := _first(values[LIMIT_COLUMN] <= 0)) is not None:
@@ -267,7 +267,7 @@ def _check_plausible(values: Mapping[str, np.ndarray], path: Path) -> None:
                              f"{plain(values[LIMIT_COLUMN][row])}")  # fmt: skip
     if (mismatch := heading_mismatch(values["x"], values["y"], values["theta"])) is not None:  # small degrees
         raise DriveFileError(f"{_where(path, mismatch[0], 'theta')}: {mismatch[1]}; drive files hold radians "
-                             "(design.md §4): was it written in degrees?")  # fmt: skip
+                             "(docs/design.md §4): was it written in degrees?")  # fmt: skip
 
 
 def _extra_groups(frame: pd.DataFrame, path: Path) -> list[tuple[float, float, float]]:

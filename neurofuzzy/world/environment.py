@@ -30,7 +30,7 @@ The first two are the fuzzy controller's inputs, so a repulsive controller is a 
 action_type      unit   range          meaning
 ===============  =====  =============  ==========================================================================
 ``"theta_rep"``  deg    [-135, 135]    the repulsive angle (positive = turn clockwise), composed with the
-  (default)                            attraction by the paper's law (design.md §3); ignored (0) when no
+  (default)                            attraction by the paper's law (docs/design.md §3); ignored (0) when no
                                        obstacle is in view, exactly as in the simulator
 ``"steering"``   rad    +-phi_max      the steering angle phi itself (positive = left), clipped
 ===============  =====  =============  ==========================================================================

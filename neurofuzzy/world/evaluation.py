@@ -64,7 +64,8 @@ def run_controller(
 def evaluate_controller(
     controller: RepulsiveController, scenarios: Scenarios, config: RobotConfig = DEFAULT_CONFIG
 ) -> dict[str, float | int | None]:
-    """The metrics of design.md §5 (:func:`neurofuzzy.world.metrics.suite_metrics`) of ``controller`` on a suite."""
+    """The metrics of docs/design.md §5 (:func:`neurofuzzy.world.metrics.suite_metrics`) of ``controller`` on a
+    suite."""
     result = run_controller(controller, scenarios, config)
     return suite_metrics(result, scenarios, config)
 

@@ -387,7 +387,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     input (a scenario file that cannot be used, an --out that cannot be written), before anything is driven.
     """
     ap = argparse.ArgumentParser(prog="python -m neurofuzzy.world.expert", description=main.__doc__)
-    ap.add_argument("--scenarios", required=True, help="scenario CSV (design.md §5)")
+    ap.add_argument("--scenarios", required=True, help="scenario CSV (docs/design.md §5)")
     ap.add_argument("--out", required=True, help="folder for the drive files (one <id>.csv per scenario)")
     ap.add_argument("--count", type=int, default=None, help="drive only this many scenarios (seeded choice)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the choice of scenarios (default 0)")

@@ -106,5 +106,5 @@ def tangent_arc_tangent(
 def shortest_path_length(
     start: torch.Tensor, goal: torch.Tensor, centre: torch.Tensor, radius: torch.Tensor
 ) -> torch.Tensor:
-    """L_opt ``(R,)``: length of :func:`tangent_arc_tangent`'s path (design.md §5), units."""
+    """L_opt ``(R,)``: length of :func:`tangent_arc_tangent`'s path (docs/design.md §5), units."""
     return tangent_arc_tangent(start, goal, centre, radius).length

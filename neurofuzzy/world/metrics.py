@@ -1,4 +1,4 @@
-"""Suite metrics of design.md §5 from a :class:`~neurofuzzy.world.simulator.SimulationResult`.
+"""Suite metrics of docs/design.md §5 from a :class:`~neurofuzzy.world.simulator.SimulationResult`.
 
 ===================  =====  ==================================================================================
 key                  unit   meaning

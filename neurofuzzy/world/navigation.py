@@ -1,4 +1,4 @@
-"""The paper's navigation law (design.md §2–§3): perception, composition and steering, batched.
+"""The paper's navigation law (docs/design.md §2–§3): perception, composition and steering, batched.
 
 Every function takes and returns tensors of shape ``(R,)`` (R robots), angles in radians in the world frame
 (REP 103: x forward, y left, counter-clockwise positive) except the two fuzzy variables, which follow the
@@ -148,7 +148,7 @@ def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
     return torch.remainder(angle + math.pi, 2 * math.pi) - math.pi
 
 
-# --- the sign conversions of design.md §2: the only two places they happen -------------------------------
+# --- the sign conversions of docs/design.md §2: the only two places they happen -------------------------------
 
 
 def theta_obs_from_bearing(bearing_ccw: torch.Tensor) -> torch.Tensor:

@@ -1,4 +1,4 @@
-"""Random scenario suites (design.md §5): one obstacle (:func:`generate_scenarios`) or several discs
+"""Random scenario suites (docs/design.md §5): one obstacle (:func:`generate_scenarios`) or several discs
 (:func:`generate_cluttered`), and the command line that writes the shipped suites (see
 :mod:`neurofuzzy.world.scenarios` for the file format; ``python -m neurofuzzy.world.scenarios`` runs :func:`main`).
 """

@@ -1,4 +1,4 @@
-"""Scenario suites (design.md §5): a start pose, a target and one or several circular obstacles per scenario.
+"""Scenario suites (docs/design.md §5): a start pose, a target and one or several circular obstacles per scenario.
 
 A scenario file is a CSV with the columns below (an optional ``id`` column; extra columns are ignored).
 Angles in radians, REP 103 (x forward, y left, counter-clockwise positive):
@@ -281,7 +281,7 @@ def _number(path: Path, row_no: int, column: str, raw: str) -> float:
     if column == "start_theta" and abs(v) > HEADING_LIMIT:
         raise ScenarioFileError(
             path, row_no, column, f"{raw} is not a heading in radians (|start_theta| <= 2 pi expected); scenario "
-            f"files hold radians (design.md §5): was it written in degrees?"
+            f"files hold radians (docs/design.md §5): was it written in degrees?"
         )  # fmt: skip
     if abs(v) > MAGNITUDE_LIMIT:
         raise ScenarioFileError(path, row_no, column, f"{raw} is beyond any workspace (|value| <= {MAGNITUDE_TEXT})")

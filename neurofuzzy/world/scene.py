@@ -1,4 +1,4 @@
-"""The scene of R robots as one type: pose, target and obstacles, batched (design.md §3, §5).
+"""The scene of R robots as one type: pose, target and obstacles, batched (docs/design.md §3, §5).
 
 A :class:`Scene` is what perception, the navigation law, the scripted expert and the simulator pass around
 (the simulator calls it ``RobotState``). Its obstacles are one :class:`~neurofuzzy.world.obstacles.Obstacles`

@@ -21,7 +21,7 @@ name       unit   meaning
 =========  =====  ======================================================
 
 **Action**: the steering angle ``phi`` (rad, positive = turn left), clipped to ``+-config.phi_max``.
-It comes either from the navigation law (design.md §3, :func:`neurofuzzy.world.navigation.command_scene`)
+It comes either from the navigation law (docs/design.md §3, :func:`neurofuzzy.world.navigation.command_scene`)
 around a repulsive ``controller`` ``(B, 2) -> (B, 1)``, or from a ``steering`` policy ``RobotState -> phi (R,)``.
 
 **The controller interface** (stable; closed-loop tuners drive populations through it): ``controller`` is
@@ -115,7 +115,7 @@ class Trajectory(NamedTuple):
     """A recorded run, every field ``(T+1, R)`` (``t`` is ``(T+1,)``).
 
     Row t is the pose *before* step t and what the law saw and commanded there; row t+1 is the pose after
-    integrating ``phi[t]`` over ``dt`` — exactly a drive file's rows (design.md §4). ``active[t]`` is True
+    integrating ``phi[t]`` over ``dt`` — exactly a drive file's rows (docs/design.md §4). ``active[t]`` is True
     when the robot was still running at row t, i.e. ``phi[t]`` was applied; a robot that ended after k steps
     has ``active`` rows 0..k-1 and its final pose in row k (and, frozen, in every later row). On inactive rows
     ``phi`` etc. are what the policy would command at the frozen pose (not applied). T is the number of steps

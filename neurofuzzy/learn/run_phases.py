@@ -1,0 +1,136 @@
+"""The closed-loop phases of a training run (see :mod:`neurofuzzy.learn.pipeline` for the state machine)."""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+from neurofuzzy.learn.aggregation import aggregate, near_obstacle_weights
+from neurofuzzy.learn.run_report import _is_number, _non_finite_entries, _round_key
+from neurofuzzy.learn.run_state import TrainingStoppedError
+from neurofuzzy.learn.safety_phase import SafetyPhase, validation_collisions
+from neurofuzzy.learn.tuning_phase import TuningPhase
+
+log = logging.getLogger("neurofuzzy.train")
+
+
+class ClosedLoopPhases:
+    """The phases after the fit of :class:`~neurofuzzy.learn.pipeline.TrainingRun`: evaluating a round on the
+    validation suites, aggregating expert labels, closed-loop tuning and the safety phase. A mixin: it reads and
+    writes the run's state, settings and inputs (``self.state``, ``self.cfg``, ``self.inputs``, ``self.layer``)."""
+
+    def _evaluate(self) -> None:
+        st, cfg = self.state, self.cfg
+        metrics = self._measured()
+        metrics["samples"] = len(self.inputs.train_demos) + sum(len(a["targets"]) for a in st.aggregated)
+        metrics["best_epoch"] = self.trainer.state.best_epoch
+        st.rounds.append(metrics)
+        key = _round_key(metrics, cfg.validation.clearance_target)
+        if not st.best_key or key > st.best_key:
+            st.best_round, st.best_key = st.round, key
+            st.best_parameters = self._parameters()
+        log.info(
+            "round %d on the validation suite: success %.1f%%, collision %.1f%%, SPL %.3f, imitation RMSE %.2f deg",
+            st.round, 100 * metrics["success_rate"], 100 * metrics["collision_rate"], metrics["spl"],
+            metrics["imitation_rmse_deg"],
+        )  # fmt: skip
+        scalars = {f"closed_loop/{k}": float(v) for k, v in metrics.items() if _is_number(v)}
+        self._after_checkpoint.append(("on_round_end", st.round, self.layer, scalars))
+        if st.round < cfg.aggregation.rounds:
+            st.phase = "aggregate"
+        else:
+            st.phase = "tune" if cfg.tune.method != "none" else "safety"
+
+    def _aggregate(self) -> None:
+        st, cfg = self.state, self.cfg
+        scenarios = self.inputs.aggregation_scenarios
+        samples, stats = aggregate(self.layer, scenarios, self.expert, cfg.robot, cfg.aggregation.stride)
+        weights = near_obstacle_weights(samples.inputs[:, 1], cfg.data.near_weight, cfg.data.near_distance)
+        entry = {"inputs": samples.inputs, "targets": samples.targets}
+        if weights is not None:
+            entry["weights"] = weights
+        st.aggregated.append(entry)
+        log.info(
+            "round %d: aggregated %d expert labels from %d scenarios (success %.1f%%, collision %.1f%%)",
+            st.round + 1, len(samples), len(scenarios), 100 * stats["success_rate"], 100 * stats["collision_rate"],
+        )  # fmt: skip
+        st.round += 1
+        st.phase = "fit"
+        self.trainer.new_fit()
+
+    def _tune(self) -> None:
+        """Closed-loop tuning from the best round's controller; the tuned one becomes the result."""
+        st, cfg = self.state, self.cfg
+        self.layer.load_state_dict(st.best_parameters)
+        settings = cfg.tune.resolved(after_aggregation=cfg.aggregation.rounds > 0)
+        phase = TuningPhase(self.layer, settings, self.inputs.tuning_scenarios, self.inputs.validation_scenarios,
+                            cfg.robot, cfg.seed, callbacks=self.tuning_callbacks)  # fmt: skip
+
+        def save(tuner_state: dict[str, Any]) -> None:
+            st.tuner = tuner_state
+            self.save_checkpoint()
+
+        result = phase.run(st.tuner, save)
+        if bad := _non_finite_entries(self.layer.state_dict()):
+            raise TrainingStoppedError(f"tuning: the best candidate (generation {result.generation}) has non-finite "
+                                  f"{', '.join(bad)}; nothing was written (the checkpoint in {self.out} is kept)")
+        metrics = self._measured()
+        st.tuned = {**metrics, "generation": result.generation, "generations": result.generations,
+                    "stopped": result.stopped, "validation_cost": result.validation["cost"],
+                    "sigma": settings.sigma, "parameters": phase.param.dim}  # fmt: skip
+        st.best_parameters = self._parameters()
+        st.phase = "safety"
+        log.info(
+            "tuned %d parameters (%s, best generation %d of %d) on the validation suite: success %.1f%%, "
+            "collision %.1f%%, SPL %.3f", phase.param.dim, result.stopped, result.generation, result.generations,
+            100 * metrics["success_rate"], 100 * metrics["collision_rate"], metrics["spl"],
+        )  # fmt: skip
+
+    def _simulated_runs(self) -> int:
+        """Scenario runs (one robot, one scenario, to its end) the run has simulated: the validation suite per
+        round, the aggregation scenarios per aggregation, the tuning candidates and their validation."""
+        st, cfg = self.state, self.cfg
+        runs = len(self.inputs.validation_scenarios) * (len(st.rounds) + 1)  # + the start, measured "before"
+        runs += len(self.inputs.aggregation_scenarios) * (len(st.rounds) - 1)
+        if st.tuned:
+            n_tune = len(self.inputs.tuning_scenarios)
+            per_generation = cfg.tune.population * (min(cfg.tune.subset, n_tune) or n_tune)
+            runs += st.tuned["generations"] * (per_generation + 2 * len(self.inputs.validation_scenarios))
+        return runs
+
+    def _safety(self) -> None:
+        """No silent unsafe controller: if the kept controller collides on validation, tune it on the tuning
+        suites (:mod:`neurofuzzy.learn.safety_phase`), then drive validation again."""
+        st, cfg = self.state, self.cfg
+        self.layer.load_state_dict(st.best_parameters)
+        kept = st.tuned or st.rounds[st.best_round]
+        val = self.inputs.validation_scenarios
+        if kept["collision_rate"] == 0:
+            st.validation = {"collisions": 0, "scenarios": len(val), "ids": []}
+        else:
+            st.validation = validation_collisions(self.layer, val, cfg.robot)
+        st.validation["collisions_kept"] = st.validation["collisions"]
+        if st.validation["collisions"] and cfg.safety.tuning:
+            log.info("the kept controller collides in %d of %d validation scenarios: safety tuning on the tuning "
+                     "suites (%d scenarios)", st.validation["collisions"], len(val),
+                     len(self.inputs.tuning_scenarios))  # fmt: skip
+            phase = SafetyPhase(self.layer, cfg.safety, self.inputs.tuning_scenarios, cfg.robot, cfg.seed,
+                                margin=cfg.validation.clearance_target)  # fmt: skip
+
+            def save(state: dict[str, Any]) -> None:
+                st.safety = state
+                self.save_checkpoint()
+
+            summary = phase.run(st.safety, save, budget_runs=int(cfg.safety.budget * self._simulated_runs()))
+            metrics = self._measured()
+            st.safe = {**metrics, **summary}
+            st.best_parameters = self._parameters()
+            after = validation_collisions(self.layer, val, cfg.robot)
+            st.validation.update(collisions=after["collisions"], ids=after["ids"], safety_tuning=summary)
+            log.info(
+                "safety tuning (%s; %d generations, tuning-suite collisions %d -> %d): validation success %.1f%%, "
+                "collisions %d of %d, SPL %.3f", summary["stopped"], summary["generations"],
+                summary["tuning_collisions_before"], summary["tuning_collisions_after"],
+                100 * metrics["success_rate"], after["collisions"], len(val), metrics["spl"],
+            )  # fmt: skip
+        st.phase = "done"
