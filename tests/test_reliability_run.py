@@ -77,15 +77,18 @@ def test_lr_overflow_stops_in_one_line_and_the_checkpoint_resumes_with_a_smaller
     out = tmp_path / "run"
     assert main(quick_args(small_world, out, "--lr", "1e300")) == 2
     line = error_line(capsys)
-    assert "error: epoch 1 of round 0: the loss became inf (--lr 1e+300 too large?)" in line
+    # The terms are kept a strong partition and the singletons in the output universe, so the loss stays finite:
+    # the step that overflows is what stops the fit (training.within_range).
+    cause = "the centres became inf after an optimiser step"
+    assert f"error: epoch 1 of round 0: {cause} (--lr 1e+300 too large?)" in line
     assert f"resume with --resume --out {out} --lr 0.1" in line  # the default: a tenth of 1e300 is no advice
     assert sorted(p.name for p in out.iterdir()) == [".lock", "checkpoint.pt", "config.json", "train.log"]
     assert strict_json(out / "config.json")["train"]["lr"] == 1e300
     ckpt = torch.load(out / "checkpoint.pt", weights_only=True)
-    assert ckpt["run"]["numerical_stop"]["cause"] == "the loss became inf"
+    assert ckpt["run"]["numerical_stop"]["cause"] == cause
     assert ckpt["trainer"]["trainer"]["global_epoch"] == 0  # the last good state: before epoch 1
     assert all(torch.isfinite(v).all() for v in ckpt["trainer"]["model"].values())
-    assert "epoch 1 of round 0: the loss became inf" in (out / "train.log").read_text()
+    assert f"epoch 1 of round 0: {cause}" in (out / "train.log").read_text()
 
     # The stop lets --resume change a train setting (otherwise refused: test_pipeline).
     assert main(["--resume", "--out", str(out), "--lr", "0.01", "--threads", "1"]) == 0
@@ -94,7 +97,7 @@ def test_lr_overflow_stops_in_one_line_and_the_checkpoint_resumes_with_a_smaller
     assert all(torch.isfinite(p).all() for p in layer.parameters())
     metrics = strict_json(out / "metrics.json")
     assert metrics["changed_on_resume"] == [
-        "stopped at epoch 1 of round 0: the loss became inf",
+        f"stopped at epoch 1 of round 0: {cause}",
         "--lr 0.01 (was 1e+300) from round 0, phase fit on",
     ]
     assert strict_json(out / "config.json")["train"]["lr"] == 0.01

@@ -389,10 +389,11 @@ def singleton_bounds(layer: torch.nn.Module) -> tuple[float, float] | None:
 @torch.no_grad()
 def clamp_singletons_(layer: torch.nn.Module, singletons: torch.Tensor) -> None:
     """Clip ``singletons`` (any shape; the layer's own or a tuner's candidates) into :func:`singleton_bounds`
-    of ``layer``, in place; nothing for a layer without bounds."""
+    of ``layer``, in place; nothing for a layer without bounds. A non-finite value is left as it is, so that the
+    trainers' guard still sees an update that overflowed (clipped, inf would pass as the bound)."""
     bounds = singleton_bounds(layer)
     if bounds is not None:
-        singletons.clamp_(*bounds)
+        singletons.copy_(torch.where(torch.isfinite(singletons), singletons.clamp(*bounds), singletons))
 
 
 def constrain_(layer: FuzzyLayer) -> None:

@@ -189,6 +189,13 @@ class TrainerState:
     history: list[dict[str, float]] = field(default_factory=list)
 
 
+def within_range(params: list[torch.Tensor]) -> torch.Tensor:
+    """``(G,)`` bool per parameter group: every value finite and below the square root of its dtype's largest
+    number. A step beyond that is an overflow even when the constraints (strong partition, the output universe)
+    would clip it back into range: ``--lr 1e300`` must stop the fit, not leave parameters at the bounds."""
+    return torch.stack([(p.abs() < torch.finfo(p.dtype).max ** 0.5).all() for p in params])
+
+
 def make_optimizer(layer: FuzzyLayer, config: TrainConfig) -> torch.optim.Optimizer:
     """SGD with one group per Gamma for manual (eq. 14–16); ``torch.optim.<optimizer>`` for autograd, and for
     hybrid on centres and widths only (its singletons group has lr 0: least squares sets them).
@@ -293,10 +300,13 @@ class Trainer:
         st = self.state
         return NumericalError(st.epoch + 1, st.global_epoch + 1, cause, self._rates_of(group))
 
-    def _check_batch(self, loss: torch.Tensor | None, grad_sq: torch.Tensor, params: list[torch.Tensor]) -> list[float]:
-        """Raise :class:`NumericalError` if the batch's loss or a gradient or (after the step) a parameter is not
-        finite; returns the squared gradient norms per group. One device synchronisation per batch."""
-        finite = torch.stack([p.isfinite().all() for p in params]).to(grad_sq)
+    def _check_batch(
+        self, loss: torch.Tensor | None, grad_sq: torch.Tensor, params: list[torch.Tensor], finite: torch.Tensor
+    ) -> list[float]:
+        """Raise :class:`NumericalError` if the batch's loss or a gradient or (after the step, ``finite``: see
+        :func:`within_range`) a parameter is not finite; returns the squared gradient norms per group. One device
+        synchronisation per batch."""
+        finite = finite.to(grad_sq)
         checks = torch.cat([grad_sq, finite, (loss if loss is not None else torch.zeros(1)).reshape(1).to(grad_sq)])
         values = checks.tolist()
         n = len(GROUPS)
@@ -333,8 +343,9 @@ class Trainer:
             loss = self._write_gradients(data.subset(order[start : start + cfg.batch_size]))
             batch_sq = torch.stack([p.grad.square().sum() for p in params])
             self.optimizer.step()
+            finite = within_range(params)  # before the constraints, which would clip an overflow back into range
             constrain_(layer)
-            grad_sq = [a + b for a, b in zip(grad_sq, self._check_batch(loss, batch_sq, params), strict=True)]
+            grad_sq = [a + b for a, b in zip(grad_sq, self._check_batch(loss, batch_sq, params, finite), strict=True)]
             n_batches += 1
         return {f"grad_norm/{g}": math.sqrt(v / max(n_batches, 1)) for g, v in zip(GROUPS, grad_sq, strict=True)}
 
