@@ -9,7 +9,7 @@ extra      libraries                     part
 ``envs``   gymnasium                     the Gymnasium environment (``neurofuzzy.envs``)
 ``onnx``   onnx, onnxruntime             ONNX export (``neurofuzzy.export.to_onnx``, ``--onnx``)
 ``sklearn``  scikit-learn                the estimators' scikit-learn integration and ``rules="kmeans"``
-``irsim``  ir-sim                        the IR-SIM bridge (``neurofuzzy.irsim``)
+``irsim``  ir-sim, PyYAML                the IR-SIM bridge (``neurofuzzy.irsim``)
 ``ros``    mcap, mcap-ros2-support       reading ROS 2 bags into drive files
 =========  ============================  ============================================
 """
@@ -24,7 +24,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "envs": ("gymnasium",),
     "onnx": ("onnx", "onnxruntime"),
     "sklearn": ("sklearn",),
-    "irsim": ("irsim",),
+    "irsim": ("irsim", "yaml"),
     "ros": ("mcap", "mcap_ros2"),
 }
 

@@ -73,7 +73,7 @@ def test_rectangle_clearance_matches_shapely():
 def test_a_wall_crossed_between_two_steps_hits_the_body():
     # A step of 3 units (longer than the 2.6-unit body) jumps over a thin wall at x = 2.5 and a small disc:
     # neither pose overlaps them, the swept body does.
-    cfg = replace(CAR, speed=30.0)
+    cfg = replace(CAR, speed=30.0, goal_tolerance=6.0)  # a step may be at most half the goal tolerance
     z = t(0.0)
     wall = world([[0.0, 0.0, 0.0]], "LINESTRING (2.5 -10, 2.5 10)")._replace(
         disc_mask=torch.zeros(1, 1, dtype=torch.bool)

@@ -21,14 +21,16 @@ from pathlib import Path
 from typing import Any
 
 import torch
-import yaml
 
 from neurofuzzy.atomic import write_text_atomic
+from neurofuzzy.extras import require
 from neurofuzzy.irsim.conventions import DEFAULT_CAR, Car, robot_yaml
 from neurofuzzy.safe_paths import confined_path, unique_file_names
 from neurofuzzy.shipped import resolve_path
 from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig
 from neurofuzzy.world.scenarios import COLUMNS, ScenarioFileError, Scenarios, load_scenarios, save_scenarios
+
+yaml = require("yaml", "irsim", "IR-SIM world files")  # PyYAML, which IR-SIM reads its worlds with
 
 #: Free space kept around everything in a world's bounds, units.
 BOUNDS_MARGIN = 10.0
