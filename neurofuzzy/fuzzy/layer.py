@@ -17,6 +17,7 @@ from neurofuzzy.fuzzy.layer_base import (
     SLOPE_FLOOR,
     WIDTH_FLOOR,
     FuzzyLayerBase,
+    clamp_singletons_,
     compute_dtype,
     require_paper_variant,
 )
@@ -131,8 +132,10 @@ class TSFuzzyLayer(FuzzyLayerBase):
         return per_rule
 
     def constrain_(self) -> None:
-        """The width (and slope) floor: :meth:`clamp_widths_`."""
+        """The width (and slope) floor (:meth:`clamp_widths_`) and the singletons in the output universe
+        (:func:`~neurofuzzy.fuzzy.layer_base.clamp_singletons_`), in place."""
         self.clamp_widths_()
+        clamp_singletons_(self, self.singletons)
 
 
 def crossing_width(spacing: float, level: float = 0.5) -> float:

@@ -205,3 +205,23 @@ def require_paper_variant(layer: nn.Module, what: str) -> None:
             f"{what} holds Gaussian, zero-order controllers; this layer has membership={layer.membership!r}, "
             f"order={layer.order} (export it with neurofuzzy.export.onnx.to_onnx, or save its state_dict)"
         )
+
+
+def singleton_bounds(layer: torch.nn.Module) -> tuple[float, float] | None:
+    """The output universe ``(lo, hi)`` (output unit) a zero-order layer's singletons are kept in: its rule
+    base's (±135° for Table 1), so that every consequent still reads as one of the output labels; None for a
+    layer without a rule base or with linear consequents."""
+    rb = getattr(layer, "rulebase", None)
+    if rb is None or getattr(layer, "order", 0) != 0:
+        return None
+    return float(rb.output_universe[0]), float(rb.output_universe[1])
+
+
+@torch.no_grad()
+def clamp_singletons_(layer: torch.nn.Module, singletons: torch.Tensor) -> None:
+    """Clip ``singletons`` (any shape; the layer's own or a tuner's candidates) into :func:`singleton_bounds`
+    of ``layer``, in place; nothing for a layer without bounds. A non-finite value is left as it is, so that the
+    trainers' guard still sees an update that overflowed (clipped, inf would pass as the bound)."""
+    bounds = singleton_bounds(layer)
+    if bounds is not None:
+        singletons.copy_(torch.where(torch.isfinite(singletons), singletons.clamp(*bounds), singletons))

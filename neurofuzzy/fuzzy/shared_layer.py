@@ -24,7 +24,7 @@ from torch import nn
 from neurofuzzy.fuzzy.consequents import check_order
 from neurofuzzy.fuzzy.gradients import eq17_gradients
 from neurofuzzy.fuzzy.layer import crossing_width
-from neurofuzzy.fuzzy.layer_base import SLOPE_FLOOR, WIDTH_FLOOR, FuzzyLayerBase
+from neurofuzzy.fuzzy.layer_base import SLOPE_FLOOR, WIDTH_FLOOR, FuzzyLayerBase, clamp_singletons_, singleton_bounds
 from neurofuzzy.fuzzy.memberships import check_membership
 
 #: Smallest distance between neighbouring centres, as a fraction of the preset spacing (hi - lo) / (T - 1).
@@ -365,6 +365,8 @@ __all__ = [
     "eq17_gradients",
     "parameter_groups",
     "project_partition_",
+    "clamp_singletons_",
+    "singleton_bounds",
 ]
 
 #: Any of the layers: what the trainers, the controller file, the exports and the views accept.
@@ -376,30 +378,8 @@ def parameter_groups(layer: FuzzyLayer) -> tuple[nn.Parameter, nn.Parameter, nn.
     return layer.parameter_groups()
 
 
-def singleton_bounds(layer: torch.nn.Module) -> tuple[float, float] | None:
-    """The output universe ``(lo, hi)`` (output unit) a zero-order layer's singletons are kept in: its rule
-    base's (±135° for Table 1), so that every consequent still reads as one of the output labels; None for a
-    layer without a rule base or with linear consequents."""
-    rb = getattr(layer, "rulebase", None)
-    if rb is None or getattr(layer, "order", 0) != 0:
-        return None
-    return float(rb.output_universe[0]), float(rb.output_universe[1])
-
-
-@torch.no_grad()
-def clamp_singletons_(layer: torch.nn.Module, singletons: torch.Tensor) -> None:
-    """Clip ``singletons`` (any shape; the layer's own or a tuner's candidates) into :func:`singleton_bounds`
-    of ``layer``, in place; nothing for a layer without bounds. A non-finite value is left as it is, so that the
-    trainers' guard still sees an update that overflowed (clipped, inf would pass as the bound)."""
-    bounds = singleton_bounds(layer)
-    if bounds is not None:
-        singletons.copy_(torch.where(torch.isfinite(singletons), singletons.clamp(*bounds), singletons))
-
-
 def constrain_(layer: FuzzyLayer) -> None:
-    """After an update: :meth:`FuzzyLayerBase.constrain_` (the width floor, and the partition of shared terms),
-    and the singletons kept in the output universe (:func:`singleton_bounds`; a shared layer does it itself)."""
+    """After an update: :meth:`FuzzyLayerBase.constrain_` (the width floor, the singletons in the output universe,
+    and the partition of shared terms)."""
     layer.constrain_()
-    if not layer.shares_terms:
-        clamp_singletons_(layer, layer.singletons.data)
 
