@@ -40,6 +40,16 @@ def special_kind(mode: int) -> str:
     return next((kind for test, kind in _KINDS if test(mode)), "something else")
 
 
+def not_regular_problem(mode: int) -> str | None:
+    """``None`` for a regular file's ``os.stat`` mode, else why it is not one, as a predicate ("is a folder, not a
+    file", "is a FIFO (named pipe), not a regular file", ...)."""
+    if stat.S_ISREG(mode):
+        return None
+    if stat.S_ISDIR(mode):
+        return "is a folder, not a file"
+    return f"is {special_kind(mode)}, not a regular file"
+
+
 def replace_problem(path: str | os.PathLike) -> str | None:
     """Why whatever is at ``path`` (followed through symbolic links) must not be replaced by a regular file, as a
     predicate ("is a folder, not a file", "is a FIFO (named pipe), not a regular file"), or ``None``: nothing is
@@ -51,11 +61,7 @@ def replace_problem(path: str | os.PathLike) -> str | None:
         return None
     except OSError as error:
         return f"cannot be examined ({error.strerror or error})"
-    if stat.S_ISREG(mode):
-        return None
-    if stat.S_ISDIR(mode):
-        return "is a folder, not a file"
-    return f"is {special_kind(mode)}, not a regular file"
+    return not_regular_problem(mode)
 
 
 def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:

@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import math
 import os
-import stat
 from collections.abc import Sequence
 
-from neurofuzzy.safe_paths import special_kind
+from neurofuzzy.safe_paths import not_regular_problem
 
 #: Positions, radii and speeds beyond this magnitude (units, units/s) are not a workspace but a broken file:
 #: the fuzzy layer clips its inputs at 1e6, and squares of larger values lose every digit of a 30-unit sensor.
@@ -31,11 +30,7 @@ def not_a_regular_file(path: str | os.PathLike) -> str | None:
         return "does not exist"
     except OSError as error:
         return f"cannot be read ({error.strerror or error})"
-    if stat.S_ISREG(mode):
-        return None
-    if stat.S_ISDIR(mode):
-        return "is a folder, not a file"
-    return f"is {special_kind(mode)}, not a regular file"
+    return not_regular_problem(mode)
 
 
 def delimiter_problem(header: Sequence[str]) -> str | None:
