@@ -359,18 +359,6 @@ def _grouped(problems: list[tuple[int | None, str]]) -> list[tuple[int | None, s
     return out
 
 
-def paper_system(system: FuzzySystem) -> FuzzySystem | None:
-    """``system`` when it is in the robot's controllers' form (Gaussian inputs, one constant output), else None."""
-    return system if system.paper_form else None
-
-
-def layer_of(
-    system: FuzzySystem, dtype: torch.dtype | None = None, device: torch.device | str | None = None
-) -> FuzzyLayer:
-    """The layer of a parsed file: :func:`~neurofuzzy.export.system.to_layer` (see the module docstring)."""
-    return to_layer(system, dtype=dtype, device=device)
-
-
 def read_fis(
     path: str | os.PathLike, dtype: torch.dtype | None = None, device: torch.device | str | None = None
 ) -> FuzzyLayer:
