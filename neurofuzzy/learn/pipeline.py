@@ -90,11 +90,21 @@ from neurofuzzy.settings import (
     format_value,
     to_dict,
 )
-from neurofuzzy.world.evaluation import evaluate_controller
+from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.expert import ScriptedExpert
-from neurofuzzy.world.metrics import METRIC_KEYS
+from neurofuzzy.world.metrics import METRIC_KEYS, suite_metrics
+from neurofuzzy.world.simulator import SimulationResult
 
 log = logging.getLogger("neurofuzzy.train")
+
+
+def _parameter_key(layer: torch.nn.Module) -> bytes:
+    """The exact values (and dtypes, shapes) of a controller's state: equal keys drive alike."""
+    parts = []
+    for name, t in layer.state_dict().items():
+        t = t.detach().to("cpu").contiguous()
+        parts += [name.encode(), str(t.dtype).encode(), str(tuple(t.shape)).encode(), t.numpy().tobytes()]
+    return b"\0".join(parts)
 
 
 # --- the run -------------------------------------------------------------------------------------------------
@@ -158,6 +168,7 @@ class TrainingRun(ClosedLoopPhases):
         self.tuning_callbacks: list[Any] = []  # generation callbacks of the tuning phase (on_generation)
         self._after_checkpoint: list[tuple[Any, ...]] = []  # events told once the phase is checkpointed
         self._clock = time.perf_counter()
+        self._validated: dict[bytes, SimulationResult] = {}  # validation drives by parameter values
 
     @classmethod
     def from_config(cls, cfg: RunConfig, callbacks: Iterable[Any] = ()) -> TrainingRun:
@@ -301,8 +312,19 @@ class TrainingRun(ClosedLoopPhases):
             return data
         return TrainingData(data.inputs, data.targets, data.weights / data.weights.mean())
 
+    def validation_result(self) -> SimulationResult:
+        """The current controller driven through the validation suites. The drive is deterministic, so it is
+        kept per parameter values: a controller driven before (the kept round, when the safety phase looks at
+        its collisions; the tuned one, measured and then checked for collisions) is not driven again."""
+        key = _parameter_key(self.layer)
+        result = self._validated.get(key)
+        if result is None:
+            result = run_controller(self.layer, self.inputs.validation_scenarios, self.cfg.robot)
+            self._validated[key] = result
+        return result
+
     def closed_loop(self) -> dict[str, Any]:
-        return evaluate_controller(self.layer, self.inputs.validation_scenarios, self.cfg.robot)
+        return suite_metrics(self.validation_result(), self.inputs.validation_scenarios, self.cfg.robot)
 
     def imitation_rmse(self) -> float:
         return evaluate_loss(self.layer, self.inputs.val_demos)[1]

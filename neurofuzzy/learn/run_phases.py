@@ -108,7 +108,7 @@ class ClosedLoopPhases:
         if kept["collision_rate"] == 0:
             st.validation = {"collisions": 0, "scenarios": len(val), "ids": []}
         else:
-            st.validation = validation_collisions(self.layer, val, cfg.robot)
+            st.validation = validation_collisions(self.layer, val, cfg.robot, self.validation_result())
         st.validation["collisions_kept"] = st.validation["collisions"]
         if st.validation["collisions"] and cfg.safety.tuning:
             log.info("the kept controller collides in %d of %d validation scenarios: safety tuning on the tuning "
@@ -125,7 +125,7 @@ class ClosedLoopPhases:
             metrics = self._measured()
             st.safe = {**metrics, **summary}
             st.best_parameters = self._parameters()
-            after = validation_collisions(self.layer, val, cfg.robot)
+            after = validation_collisions(self.layer, val, cfg.robot, self.validation_result())
             st.validation.update(collisions=after["collisions"], ids=after["ids"], safety_tuning=summary)
             log.info(
                 "safety tuning (%s; %d generations, tuning-suite collisions %d -> %d): validation success %.1f%%, "

@@ -35,7 +35,7 @@ from neurofuzzy.settings import check_fields, setting
 from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.navigation import RobotConfig
 from neurofuzzy.world.scenarios import Scenarios
-from neurofuzzy.world.simulator import Outcome
+from neurofuzzy.world.simulator import Outcome, SimulationResult
 
 log = logging.getLogger("neurofuzzy.train")
 
@@ -80,9 +80,17 @@ class SafetySettings:
         return TaskCost(collision=self.collision)
 
 
-def validation_collisions(controller: torch.nn.Module, scenarios: Scenarios, robot: RobotConfig) -> dict[str, Any]:
-    """``{"collisions": k, "scenarios": n, "ids": [...]}``: the validation scenarios ``controller`` collides in."""
-    outcome = run_controller(controller, scenarios, robot).outcome.to("cpu")
+def validation_collisions(
+    controller: torch.nn.Module | None,
+    scenarios: Scenarios,
+    robot: RobotConfig,
+    result: SimulationResult | None = None,
+) -> dict[str, Any]:
+    """``{"collisions": k, "scenarios": n, "ids": [...]}``: the validation scenarios ``controller`` collides in
+    (``result``: its drive through ``scenarios``, when it was already simulated; ``controller`` is then unused)."""
+    if result is None:
+        result = run_controller(controller, scenarios, robot)
+    outcome = result.outcome.to("cpu")
     hit = torch.nonzero(outcome == Outcome.COLLISION).flatten().tolist()
     return {"collisions": len(hit), "scenarios": len(scenarios), "ids": [scenarios.ids[i] for i in hit]}
 

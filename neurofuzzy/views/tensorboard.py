@@ -161,8 +161,11 @@ def rule_table_markdown(layer: FuzzyLayer) -> str:
     labels = [r.label for r in extraction.rules]
     moved: list[str] = []
     for r in extraction.moved_rules:
-        now = ", ".join(f"{a.input} {a.preset_term}→{a.term} (similarity {_similarity(a.similarity)})"
-                        for a in r.antecedents if a.term != a.preset_term)
+        now = ", ".join(
+            f"{a.input} {a.preset_term}→{a.term} (similarity {_similarity(a.similarity)})"
+            for a in r.antecedents
+            if a.term != a.preset_term
+        )
         moved.append(f"- {r.rule} ({r.row_term}, {r.column_term}): {now}")
     lines = [
         f"| {rows.name} \\ {cols.name} | " + " | ".join(t.name for t in cols.terms) + " |",
@@ -344,18 +347,67 @@ class TensorBoardCallback(TrainingCallback):
 
 
 def render_figure(fig: Figure, dpi: float = FIGURE_DPI, tight: bool = True) -> np.ndarray:
-    """Render a figure with matplotlib (PNG, on its own background colour; ``tight``: the bounding box of
-    everything drawn, so no label or marker is cut off).
+    """Render a figure with matplotlib (on its own background colour; ``tight``: the bounding box of everything
+    drawn plus 0.08 inch, so no label or marker is cut off).
+
+    The figure is drawn once on an Agg canvas and the tight box cut out of it (where the margin reaches beyond the
+    figure's edge it is the figure's background colour, as savefig gives it); only when something drawn reaches
+    beyond the edge (which a cut cannot take in) is it saved as ``savefig(bbox_inches="tight")`` does, which draws
+    it twice. Both give the same picture (the cut may sit up to a pixel off the saved one).
 
     Returns:
         ``(3, H, W)`` uint8 RGB image (CHW).
     """
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=dpi, facecolor="auto", bbox_inches="tight" if tight else None,
-                pad_inches=0.08)  # fmt: skip
-    buffer.seek(0)
-    rgba = imread(buffer, format="png")  # (H, W, 4) float in [0, 1]
-    return np.ascontiguousarray((rgba[..., :3] * 255).round().astype(np.uint8).transpose(2, 0, 1))
+    rgb = _render_once(fig, dpi, tight)
+    if rgb is None:
+        buffer = io.BytesIO()
+        fig.savefig(buffer, format="png", dpi=dpi, facecolor="auto", bbox_inches="tight" if tight else None,
+                    pad_inches=_PAD_INCHES)  # fmt: skip
+        buffer.seek(0)
+        rgba = imread(buffer, format="png")  # (H, W, 4) float in [0, 1]
+        rgb = (rgba[..., :3] * 255).round().astype(np.uint8)
+    return np.ascontiguousarray(rgb.transpose(2, 0, 1))
+
+
+#: Margin around the tight bounding box, inches (as ``savefig(pad_inches=...)``).
+_PAD_INCHES = 0.08
+
+
+def _render_once(fig: Figure, dpi: float, tight: bool) -> np.ndarray | None:
+    """``(H, W, 3)`` uint8 of one Agg draw of ``fig`` at ``dpi``, cut to its padded tight box; None when what is
+    drawn reaches beyond the figure or the figure is not opaque (then :func:`render_figure` saves it instead)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.colors import to_rgba
+
+    background = to_rgba(fig.get_facecolor())
+    if background[3] < 1:  # a transparent background: leave it to savefig
+        return None
+    old_canvas, old_dpi = fig.canvas, fig.dpi
+    try:
+        fig.set_dpi(dpi)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        rgba = np.asarray(canvas.buffer_rgba())  # (H, W, 4), row 0 at the top
+        if not tight:
+            return rgba[..., :3].copy()
+        drawn = fig.get_tightbbox(canvas.get_renderer())  # inches, origin bottom left
+        height, width = rgba.shape[:2]
+        x0, y0, x1, y1 = (v * dpi for v in drawn.extents)
+        if x0 < -0.5 or y0 < -0.5 or x1 > width + 0.5 or y1 > height + 0.5:
+            return None
+        box = drawn.padded(_PAD_INCHES)
+        w, h = int(box.width * dpi), int(box.height * dpi)  # the size savefig gives the tight box
+        # savefig puts the box's bottom-left corner at the image's; the cut may lie partly outside the canvas
+        left, top = int(round(box.x0 * dpi)), int(round(height - box.y0 * dpi - h))
+        fill = np.round(np.asarray(background[:3]) * 255).astype(np.uint8)
+        out = np.empty((h, w, 3), dtype=np.uint8)
+        out[:] = fill
+        r0, r1, c0, c1 = max(top, 0), min(top + h, height), max(left, 0), min(left + w, width)
+        out[r0 - top : r1 - top, c0 - left : c1 - left] = rgba[r0:r1, c0:c1, :3]
+        return out
+    finally:
+        fig.set_dpi(old_dpi)
+        fig.set_canvas(old_canvas)
 
 
 def tile_figures(figures: list[Figure], ncols: int = 2, dpi: float = FIGURE_DPI, tight: bool = True) -> np.ndarray:
