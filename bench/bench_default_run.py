@@ -77,8 +77,9 @@ class PhaseClock:
     def wrap(self, owner: object, name: str, label: str) -> None:
         """Time every call of ``owner.name`` (a class's method or a module's function) under ``label``; :meth:`undo`
         puts the originals back."""
-        original = vars(owner)[name]
-        self._patched.append((owner, name, original))
+        own = name in vars(owner)  # else inherited (a mixin's phase): patched on owner, then removed again
+        original = getattr(owner, name) if not own else vars(owner)[name]
+        self._patched.append((owner, name, original if own else None))
 
         @functools.wraps(original)
         def timed(*args, **kwargs):
@@ -89,7 +90,10 @@ class PhaseClock:
 
     def undo(self) -> None:
         for owner, name, original in reversed(self._patched):
-            setattr(owner, name, original)
+            if original is None:
+                delattr(owner, name)
+            else:
+                setattr(owner, name, original)
         self._patched = []
 
 

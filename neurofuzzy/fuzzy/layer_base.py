@@ -21,6 +21,7 @@ an update).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import ClassVar
 
 import torch
@@ -180,6 +181,34 @@ class FuzzyLayerBase(nn.Module):
         w = log_u.sub_(log_u.amax(dim=0)).exp_()  # (N, B), unnormalised, max 1 per sample
         y = (self.singletons.T.to(w.dtype) @ w).div_(w.sum(dim=0)).T  # (K, N) @ (N, B) -> (K, B) -> (B, K)
         return y.to(self.singletons.dtype)
+
+    @torch.no_grad()
+    def frozen_infer(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """:meth:`infer` with the parameter-only terms (centres, ``-1 / (2 b^2)``, the singletons' transpose)
+        computed once: the same operations on the same values, hence the same output bit for bit, for a closed
+        loop that calls it at every step. Later changes of the parameters are not seen. Shape: ``(B, M) -> (B, K)``.
+        """
+        if self.membership != "gaussian" or self.order != 0:
+            return self.infer
+        dtype = compute_dtype(self.singletons.dtype)
+        out_dtype, device = self.singletons.dtype, self.singletons.device
+        a = self.centres.detach().to(dtype).unsqueeze(-1)  # (N, M, 1)
+        k = (-0.5 / self.widths.detach().to(dtype).square()).unsqueeze(-1)  # (N, M, 1)
+        c_t = self.singletons.detach().T.to(dtype)  # (K, N)
+        n_inputs = self.n_inputs
+
+        def infer(x: torch.Tensor) -> torch.Tensor:
+            if x.dim() != 2 or x.shape[1] != n_inputs:
+                raise ValueError(f"expected input of shape (B, {n_inputs}), got {tuple(x.shape)}")
+            with torch.no_grad():
+                x = x.to(device=device, dtype=dtype).clamp(-INPUT_LIMIT, INPUT_LIMIT)
+                log_u = (x[:, 0] - a[:, 0]).square_().mul_(k[:, 0])  # (N, B)
+                for m in range(1, n_inputs):
+                    log_u.addcmul_((x[:, m] - a[:, m]).square_(), k[:, m])
+                w = log_u.sub_(log_u.amax(dim=0)).exp_()  # (N, B)
+                return (c_t @ w).div_(w.sum(dim=0)).T.to(out_dtype)
+
+        return infer
 
     def reset_extra_parameters_(self) -> None:
         """Slopes (gbell) to :data:`GBELL_SLOPE` and linear coefficients (order 1) to 0, where the layer has them."""

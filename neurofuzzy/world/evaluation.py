@@ -47,9 +47,9 @@ def run_controller(
     """Simulate ``scenarios`` with ``controller``, in the controller's dtype (float32 for a float16 / bfloat16
     layer) and on its device when it is an ``nn.Module`` (otherwise in the scenarios' own). A plain
     :class:`TSFuzzyLayer` or :class:`SharedTermLayer` runs through :meth:`TSFuzzyLayer.infer` (the fast
-    inference-only path) unless ``fused=False``; ``threads`` as in :func:`simulate`. A
-    :class:`~neurofuzzy.world.expert.ScriptedExpert` is run as its own steering policy (in the scenarios' dtype;
-    ``config`` is the robot it drives)."""
+    inference-only path, as :meth:`~TSFuzzyLayer.frozen_infer`) unless ``fused=False``; ``threads`` as in
+    :func:`simulate`. A :class:`~neurofuzzy.world.expert.ScriptedExpert` is run as its own steering policy (in
+    the scenarios' dtype; ``config`` is the robot it drives)."""
     if isinstance(controller, ScriptedExpert):
         return simulate(scenarios, steering=controller.steering, config=config, record=record, threads=threads)
     dtype = _dtype_of(controller)
@@ -57,7 +57,7 @@ def run_controller(
         device = next(iter(controller.parameters())).device  # type: ignore[union-attr]
         scenarios = scenarios.to(device=device, dtype=compute_dtype(dtype))
     if fused and type(controller) in (TSFuzzyLayer, SharedTermLayer):
-        controller = controller.infer
+        controller = controller.frozen_infer()  # infer, its parameter terms computed once for the whole drive
     return simulate(scenarios, controller, config=config, record=record, threads=threads)
 
 
