@@ -136,7 +136,7 @@ def _run(run: TrainingRun, progress: object, prog: str, fail: Callable[[str], in
 
         scenarios = run.inputs.validation_scenarios.select(range(4))
         board = TensorBoardCallback(out / "tensorboard", scenarios=scenarios, robot_config=run.cfg.robot,
-                                    purge_step=run.resumed_step)  # fmt: skip
+                                    purge_step=run.resumed_step, epoch_trajectories=False)  # fmt: skip
         board.last_epoch = run.trainer.state.global_epoch  # a resumed run's round/* and kept/* steps
         run.add_callback(board)
         run.tuning_callbacks.append(TuningTensorBoard(board))  # tune/... scalars in the same event file

@@ -192,9 +192,10 @@ class FuzzyLayerBase(nn.Module):
             return self.infer
         dtype = compute_dtype(self.singletons.dtype)
         out_dtype, device = self.singletons.dtype, self.singletons.device
-        a = self.centres.detach().to(dtype).unsqueeze(-1)  # (N, M, 1)
+        # copies (same strides), so that the closure does not follow later in-place updates of the parameters
+        a = self.centres.detach().to(dtype).clone().unsqueeze(-1)  # (N, M, 1)
         k = (-0.5 / self.widths.detach().to(dtype).square()).unsqueeze(-1)  # (N, M, 1)
-        c_t = self.singletons.detach().T.to(dtype)  # (K, N)
+        c_t = self.singletons.detach().T.to(dtype).clone()  # (K, N)
         n_inputs = self.n_inputs
 
         def infer(x: torch.Tensor) -> torch.Tensor:

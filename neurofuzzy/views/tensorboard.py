@@ -195,6 +195,9 @@ class TensorBoardCallback(TrainingCallback):
         robot_config: the robot for those drives (default ``RobotConfig()``).
         figure_every: figures every this many epochs (and at the start); 0 turns epoch figures off.
         n_trajectories: how many validation scenarios to draw.
+        epoch_trajectories: also draw the trajectories with the figures every ``figure_every`` epochs (they are
+            drawn at the start, at every round's end and for the kept controller in any case). ``train.py``
+            turns it off: the closed-loop drives and their drawing were a fifth of the default run's time.
         purge_step: for a resumed run, its first step (:attr:`neurofuzzy.learn.pipeline.TrainingRun.resumed_step`):
             the new event file in the same ``log_dir`` starts with a session restart at this step, so TensorBoard
             drops what the earlier files logged from this step on (the epochs replayed after the checkpoint) and
@@ -208,6 +211,7 @@ class TensorBoardCallback(TrainingCallback):
         robot_config: RobotConfig | None = None,
         figure_every: int = 5,
         n_trajectories: int = 4,
+        epoch_trajectories: bool = True,
         purge_step: int | None = None,
     ) -> None:
         if figure_every < 0:
@@ -217,6 +221,7 @@ class TensorBoardCallback(TrainingCallback):
         self.robot_config = robot_config if robot_config is not None else RobotConfig()
         self.figure_every = figure_every
         self.n_trajectories = n_trajectories
+        self.epoch_trajectories = epoch_trajectories
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.writer = FileWriter(str(self.log_dir))
         self.described: set[str] = set()
@@ -240,7 +245,7 @@ class TensorBoardCallback(TrainingCallback):
             values = getattr(layer, name).detach().to("cpu", torch.float64).numpy()
             self.add(f"params/{name}", summary.histogram(f"params/{name}", values, "auto"), epoch)
         if self.figure_every and epoch % self.figure_every == 0:
-            self.log_figures(layer, epoch)
+            self.log_figures(layer, epoch, trajectories=self.epoch_trajectories)
 
     def on_round_end(self, round_index: int, layer: FuzzyLayer, scalars: dict[str, float]) -> None:
         self._scalars("round/", scalars, round_index)
@@ -308,13 +313,15 @@ class TensorBoardCallback(TrainingCallback):
         with torch.no_grad():
             return {tag.removeprefix("figures/"): fig for tag, fig in controller_figures(layer).items()}
 
-    def log_figures(self, layer: FuzzyLayer, step: int, prefix: str = "figures/") -> None:
-        """The controller figures (and the trajectories, when scenarios are given) at ``step``."""
+    def log_figures(self, layer: FuzzyLayer, step: int, prefix: str = "figures/", trajectories: bool = True) -> None:
+        """The controller figures (and the trajectories, when scenarios are given and ``trajectories``) at ``step``."""
         for name, fig in self.figures(layer).items():
             self.add_image(prefix + name, render_figure(fig), step)
-        trajectories = self.trajectory_figure(layer)
-        if trajectories is not None:
-            self.add_image(prefix + "trajectories", tile_figures(trajectories), step)
+        if not trajectories:
+            return
+        drives = self.trajectory_figure(layer)
+        if drives is not None:
+            self.add_image(prefix + "trajectories", tile_figures(drives), step)
 
     def trajectory_figure(self, layer: FuzzyLayer) -> list[Figure] | None:
         """Closed-loop drives of the first ``n_trajectories`` scenarios, a figure each (tiled into one image
