@@ -200,6 +200,30 @@ class BatchRobots:
     def reset(self, scenarios: Scenarios) -> RobotState:
         """Put every robot at its start and check the start pose; returns the state."""
         s = scenarios
+        self._adopt(s)
+        self.generator = torch.Generator(device=s.start_x.device).manual_seed(SCAN_SEED)
+        self.x, self.y, self.theta = s.start_x.clone(), s.start_y.clone(), wrap_angle(s.start_theta.clone())
+        self.outcome = torch.zeros(len(s), dtype=torch.int8, device=s.start_x.device)
+        self.steps = torch.zeros(len(s), dtype=torch.long, device=s.start_x.device)
+        self.abs_phi_sum = torch.zeros_like(self.x)
+        self.min_clearance = torch.full_like(self.x, math.inf)
+        self._clearance = torch.full_like(self.x, math.inf)
+        self._check(torch.ones_like(self.outcome, dtype=torch.bool))
+        return self.state()
+
+    def subset(self, keep: torch.Tensor) -> BatchRobots:
+        """The robots at ``keep`` (index ``(R',)``) as a batch of their own, in the state they are in (no reset:
+        their poses, counts and clearances go on from here). Not for the simulated scan, whose noise draws
+        depend on the batch."""
+        other = BatchRobots(self.config)
+        other._adopt(self.scenarios.select(keep))
+        other.generator = self.generator
+        for name in ("x", "y", "theta", "outcome", "steps", "abs_phi_sum", "min_clearance", "_clearance"):
+            setattr(other, name, getattr(self, name)[keep])
+        return other
+
+    def _adopt(self, s: Scenarios) -> None:
+        """Take the scenarios' targets and obstacles (the per-robot constants of a batch)."""
         self.scenarios = s
         if s.max_obstacles > 1:
             obs, self._mask = s.padded_obstacles()
@@ -211,15 +235,6 @@ class BatchRobots:
         # scan, which builds its obstacles from them); ``_swept`` has every obstacle for the swept collision.
         self._world = s.obstacles() if s.needs_world else None
         self._swept = self._world if self._world is not None else Obstacles.from_discs(*s.padded_obstacles())
-        self.generator = torch.Generator(device=s.start_x.device).manual_seed(SCAN_SEED)
-        self.x, self.y, self.theta = s.start_x.clone(), s.start_y.clone(), wrap_angle(s.start_theta.clone())
-        self.outcome = torch.zeros(len(s), dtype=torch.int8, device=s.start_x.device)
-        self.steps = torch.zeros(len(s), dtype=torch.long, device=s.start_x.device)
-        self.abs_phi_sum = torch.zeros_like(self.x)
-        self.min_clearance = torch.full_like(self.x, math.inf)
-        self._clearance = torch.full_like(self.x, math.inf)
-        self._check(torch.ones_like(self.outcome, dtype=torch.bool))
-        return self.state()
 
     def state(self) -> RobotState:
         s = self.scenarios
@@ -293,6 +308,11 @@ DEFAULT_THREADS = 1
 #: How many steps run between checks whether every robot has ended (a host sync).
 CHECK_EVERY = 32
 
+#: At a check, when at most this share of the batch is still running (and no trajectory is recorded), the
+#: ended robots are dropped from it: every operation of a step works on one robot's row alone, so the running
+#: ones go on as before, and a long last run no longer drags the whole batch along.
+COMPACT_SHARE = 0.5
+
 
 def simulate(
     scenarios: Scenarios,
@@ -345,6 +365,14 @@ def _simulate(
     robots = BatchRobots(config)
     state = robots.reset(scenarios)
     rows: list[tuple[torch.Tensor, ...]] = []
+    # Dropping ended robots (module note at COMPACT_SHARE): not while recording (every row is kept), not for the
+    # scan (its noise draws depend on the batch), not for shapes (their world is rebuilt per batch), and only
+    # for a controller (a steering policy may plan across robots).
+    compacting = not record and controller is not None and config.perception != "scan" and not scenarios.needs_world
+    rows_of: torch.Tensor | None = None  # original row of each robot of the current batch (None: all, in order)
+    final = robots  # the full batch, whose fields collect the ended robots' summaries
+    if compacting:
+        controller = _FullRows(controller, len(scenarios))
 
     def policy(st: RobotState) -> tuple[torch.Tensor, ...]:
         if controller is not None:
@@ -359,8 +387,17 @@ def _simulate(
 
     n = 0
     while n < config.max_steps:
-        if n % CHECK_EVERY == 0 and not bool(robots.active.any()):
-            break
+        if n % CHECK_EVERY == 0:
+            running = robots.active
+            n_running = int(running.sum())
+            if n_running == 0:
+                break
+            if compacting and n_running <= COMPACT_SHARE * len(running):
+                rows_of = _store_ended(final, robots, rows_of)
+                keep = torch.nonzero(running).flatten()
+                robots, rows_of = robots.subset(keep), rows_of[keep]
+                controller.rows = rows_of
+                state = robots.state()
         out = policy(state)
         if record:
             rows.append((state.x, state.y, state.theta, *out, robots.active, robots.outcome))
@@ -375,4 +412,37 @@ def _simulate(
         cols = [torch.stack(col)[: last + 1] for col in zip(*rows, strict=True)]  # each (T+1, R)
         t = torch.arange(last + 1, dtype=scenarios.start_x.dtype, device=scenarios.start_x.device) * config.dt
         trajectory = Trajectory(t, *cols)
+    if rows_of is not None:
+        _store_ended(final, robots, rows_of)
+        robots = final
     return robots.result(trajectory)
+
+
+def _store_ended(final: BatchRobots, robots: BatchRobots, rows_of: torch.Tensor | None) -> torch.Tensor:
+    """Write the summaries of ``robots`` (a compacted batch whose robot i is row ``rows_of[i]`` of ``final``)
+    into ``final``; returns ``rows_of`` (every row, for the full batch itself)."""
+    if rows_of is None:
+        return torch.arange(len(final.x), device=final.x.device)
+    for name in ("outcome", "steps", "abs_phi_sum", "min_clearance"):
+        getattr(final, name)[rows_of] = getattr(robots, name)
+    return rows_of
+
+
+class _FullRows:
+    """A controller called with the rows of a compacted batch, seen by the controller as its full batch: row r of
+    its input is still robot r (a population routes rows to candidates by position); the ended robots' rows
+    hold their last inputs, and their outputs are not used."""
+
+    def __init__(self, controller: RepulsiveController, n: int) -> None:
+        self.controller, self.n = controller, n
+        self.rows: torch.Tensor | None = None
+        self.inputs: torch.Tensor | None = None
+
+    def __call__(self, x: torch.Tensor) -> torch.Tensor:
+        if self.rows is None:
+            return self.controller(x)
+        if self.inputs is None or self.inputs.dtype != x.dtype:
+            self.inputs = torch.zeros(self.n, x.shape[1], dtype=x.dtype, device=x.device)
+        self.inputs[self.rows] = x
+        out = self.controller(self.inputs)
+        return out.reshape(self.n, -1)[self.rows]
