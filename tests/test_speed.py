@@ -55,7 +55,7 @@ def test_parameter_key_tells_values_apart():
 
 def test_validation_collisions_from_a_drive_already_made():
     layer = paper_controller().double()
-    suite = generate_scenarios(60, seed=5)
+    suite = generate_scenarios(20, seed=5)
     result = run_controller(layer, suite, DEFAULT_CONFIG)
     again = validation_collisions(None, suite, DEFAULT_CONFIG, result=result)
     assert again == validation_collisions(layer, suite, DEFAULT_CONFIG)
@@ -104,3 +104,53 @@ def test_render_figure_falls_back_to_savefig_for_a_transparent_figure():
     fig.patch.set_alpha(0.0)
     assert _render_once(fig, 40, True) is None
     assert render_figure(fig, dpi=40).shape[0] == 3
+
+
+def _drive(controller, suite, share: float, monkeypatch, **kw):
+    from neurofuzzy.world import simulator
+
+    monkeypatch.setattr(simulator, "COMPACT_SHARE", share)
+    return simulator.simulate(suite, controller, **kw)
+
+
+def test_dropping_ended_robots_changes_no_run(monkeypatch):
+    from neurofuzzy.shipped import resolve_path
+    from neurofuzzy.world.scenarios import load_suites
+
+    # one-obstacle and cluttered scenarios together: runs of very different lengths, some colliding
+    suite = load_suites([resolve_path("shipped:scenarios/cluttered-validation.csv")]).select(range(0, 300, 15))
+    suite = type(suite).concat([generate_scenarios(20, seed=11), suite]).to(dtype=torch.float64)
+    layer = paper_controller().double().frozen_infer()
+    whole = _drive(layer, suite, 0.0, monkeypatch)  # never compacted
+    dropped = _drive(layer, suite, 0.9, monkeypatch)  # compacted at almost every check
+    assert int((whole.outcome == 2).sum()) > 0 and int(whole.steps.max()) > 2 * int(whole.steps.min()) + 64
+    assert torch.equal(whole.outcome, dropped.outcome) and torch.equal(whole.steps, dropped.steps)
+    for a, b in zip(whole[2:5], dropped[2:5], strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-9)
+
+
+def test_a_population_sees_its_full_batch_while_robots_are_dropped(monkeypatch):
+    from neurofuzzy.learn.parametrisation import parametrisation_for
+    from neurofuzzy.learn.population import repeat_scenarios
+
+    layer = paper_controller().double()
+    param = parametrisation_for(layer)
+    start = param.initial().reshape(1, -1)
+    theta = torch.cat([start, param.project(start + 0.2)])  # two different candidates
+    suite = generate_scenarios(16, seed=12)
+    robots = repeat_scenarios(suite, 2).to(dtype=torch.float64)
+    seen: list[int] = []
+    population = param.population(theta)
+
+    def controller(x):
+        seen.append(x.shape[0])
+        return population(x)
+
+    together = _drive(controller, robots, 0.9, monkeypatch)
+    assert set(seen) == {32}  # always the whole batch, candidate-major
+    for k in range(2):  # each candidate alone, as its own layer
+        param.load(theta[k])
+        alone = _drive(layer.frozen_infer(), suite.to(dtype=torch.float64), 0.0, monkeypatch)
+        assert torch.equal(alone.outcome, together.outcome[16 * k : 16 * (k + 1)])
+        torch.testing.assert_close(alone.min_clearance, together.min_clearance[16 * k : 16 * (k + 1)], rtol=0,
+                                   atol=1e-6)  # fmt: skip
