@@ -73,7 +73,8 @@ class ClosedLoopPhases:
         result = phase.run(st.tuner, save)
         if bad := _non_finite_entries(self.layer.state_dict()):
             raise TrainingStoppedError(f"tuning: the best candidate (generation {result.generation}) has non-finite "
-                                  f"{', '.join(bad)}; nothing was written (the checkpoint in {self.out} is kept)")
+                                       f"{', '.join(bad)}; nothing was written (the checkpoint in {self.out} is "
+                                       "kept)")  # fmt: skip
         metrics = self._measured()
         st.tuned = {**metrics, "generation": result.generation, "generations": result.generations,
                     "stopped": result.stopped, "validation_cost": result.validation["cost"],
