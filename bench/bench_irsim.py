@@ -26,15 +26,13 @@ from pathlib import Path
 import torch
 
 from neurofuzzy.atomic import write_text_atomic
-from neurofuzzy.irsim.bridge import drive_many, load_policy
+from neurofuzzy.irsim.bridge import drive_many, load_policy, open_worlds
 from neurofuzzy.irsim.conventions import Car
 from neurofuzzy.irsim.generate import KINDS, make_worlds
 from neurofuzzy.irsim.metrics import format_summaries, run_rows, summarise, write_rows_csv
 from neurofuzzy.irsim.worlds import write_worlds
 from neurofuzzy.world.navigation import DEFAULT_CONFIG
 
-#: Worlds driven together (lockstep) per batch.
-CHUNK = 25
 #: The kinds the scripted expert can plan in.
 EXPERT_KINDS = ("open-circles",)
 
@@ -45,6 +43,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS))
     ap.add_argument("--default", metavar="CONTROLLER", help="the default train.py controller (controller.json)")
+    ap.add_argument("--target", metavar="CONTROLLER", help="a train.py controller trained with the car's body and "
+                    "the noisy scan (controller.json; issue 21's target)")  # fmt: skip
+    ap.add_argument("--no-paper", action="store_true", help="leave the untrained Table 1 out")
+    ap.add_argument("--env-step", action="store_true", help="step every world with IR-SIM's env.step (no "
+                    "static fast path; slower, the same outcomes)")  # fmt: skip
     ap.add_argument("--no-expert", action="store_true", help="leave the scripted expert out")
     ap.add_argument("--law-offset", type=float, default=0.0, help="law and LiDAR ahead of the rear axle, units")
     ap.add_argument("--lag", choices=("native", "compensate"), default="native")
@@ -54,9 +57,11 @@ def main(argv: list[str] | None = None) -> int:
                     "last kind (.gif or .png)")  # fmt: skip
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
-    controllers = {"paper (untrained Table 1)": "paper"}
+    controllers = {} if a.no_paper else {"paper (untrained Table 1)": "paper"}
     if a.default:
         controllers["default train.py"] = a.default
+    if a.target:
+        controllers["car+scan train.py"] = a.target
     policies = {label: load_policy(spec, DEFAULT_CONFIG) for label, spec in controllers.items()}
     if not a.no_expert:
         policies["scripted expert"] = load_policy("expert", DEFAULT_CONFIG)
@@ -66,32 +71,41 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench-irsim-") as tmp:
         for kind in a.kinds:
             paths = write_worlds(make_worlds(kind, a.n, a.seed, car, DEFAULT_CONFIG), Path(tmp) / kind)
-            for label, policy in policies.items():
-                if label == "scripted expert" and kind not in EXPERT_KINDS:
-                    continue
-                t0 = time.perf_counter()
-                draw = bool(a.render) and kind == a.kinds[-1] and label == list(controllers)[-1]
-                runs = []
-                for lo in range(0, len(paths), CHUNK):
-                    runs += drive_many(paths[lo : lo + CHUNK], policy, config=DEFAULT_CONFIG, lag=a.lag,
-                                       record=draw and lo == 0)  # fmt: skip
-                if draw:
-                    from neurofuzzy.irsim.render import render_run
+            envs = open_worlds(paths)  # made once, reset for each controller
+            try:
+                for label, policy in policies.items():
+                    if label == "scripted expert" and kind not in EXPERT_KINDS:
+                        continue
+                    t0 = time.perf_counter()
+                    draw = bool(a.render) and kind == a.kinds[-1] and label == list(controllers)[-1]
+                    runs = drive_many(paths, policy, config=DEFAULT_CONFIG, lag=a.lag, fast=not a.env_step,
+                                      envs=envs)  # fmt: skip
+                    if draw:  # the first world again, recorded
+                        from neurofuzzy.irsim.render import render_run
 
-                    render_run(runs[0], a.render, DEFAULT_CONFIG)
-                these = run_rows(runs, label, DEFAULT_CONFIG)
-                for r in these:
-                    r["kind"] = kind
-                rows += these
-                summary = {"label": f"{kind}: {label}", "kind": kind, "controller": label, **summarise(these),
-                           "wall_s": time.perf_counter() - t0}  # fmt: skip
-                summaries.append(summary)
-                print(format_summaries([summary]).splitlines()[-1], f"  ({summary['wall_s']:.0f} s)", flush=True)
+                        one = drive_many(paths[:1], policy, config=DEFAULT_CONFIG, lag=a.lag, record=True,
+                                         fast=not a.env_step, envs=envs[:1])  # fmt: skip
+                        render_run(one[0], a.render, DEFAULT_CONFIG)
+                    these = run_rows(runs, label, DEFAULT_CONFIG)
+                    for r in these:
+                        r["kind"] = kind
+                    rows += these
+                    wall = time.perf_counter() - t0
+                    steps = sum(r.steps for r in runs)
+                    summary = {"label": f"{kind}: {label}", "kind": kind, "controller": label, **summarise(these),
+                               "wall_s": wall, "world_steps": steps}  # fmt: skip
+                    summaries.append(summary)
+                    print(format_summaries([summary]).splitlines()[-1],
+                          f"  ({wall:.0f} s, {1e3 * wall / max(steps, 1):.2f} ms per world-step)", flush=True)
+            finally:
+                for env in envs:
+                    env.end(0)
     print(f"\n{a.n} worlds of each kind, seed {a.seed}, law offset {a.law_offset}, lag {a.lag}; "
           f"{time.perf_counter() - started:.0f} s wall, 1 thread")  # fmt: skip
     print(format_summaries(summaries))
     if a.json:
-        meta = {"n": a.n, "seed": a.seed, "law_offset": a.law_offset, "lag": a.lag, "default": a.default}
+        meta = {"n": a.n, "seed": a.seed, "law_offset": a.law_offset, "lag": a.lag, "default": a.default,
+                "target": a.target, "env_step": a.env_step}
         write_text_atomic(a.json, json.dumps({"settings": meta, "summaries": summaries}, indent=2) + "\n")
     if a.csv:
         write_rows_csv(rows, a.csv)

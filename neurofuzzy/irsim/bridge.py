@@ -150,8 +150,11 @@ def _circle(obj: Any) -> tuple[float, float, float] | None:
 class _World:
     """One IR-SIM environment being driven, and its running totals."""
 
-    def __init__(self, env: Any, name: str, config: RobotConfig, law_offset: float, sensing: str, record: bool):
+    def __init__(self, env: Any, name: str, config: RobotConfig, law_offset: float, sensing: str, record: bool,
+                 fast: bool = True):  # fmt: skip
         import shapely
+
+        from neurofuzzy.irsim.fast import StaticStepper, static_problem
 
         self.shapely, self.env, self.name, self.config, self.law_offset = shapely, env, name, config, law_offset
         self.robot = robot = env.robot_list[0]
@@ -162,6 +165,8 @@ class _World:
         circles = [_circle(o) for o in self.obstacles]
         self.all_circles = bool(circles) and all(c is not None for c in circles)
         self.discs = torch.tensor(circles, dtype=DTYPE) if self.all_circles and not self.moving else None
+        self.stepper = StaticStepper(env) if fast and static_problem(env) is None else None
+        self._geometries = None if self.moving else self.static
         if sensing == "exact" and not self.all_circles:
             raise ValueError(f"{name}: exact sensing needs a world of circles")
         self.mount = lidar_mount(robot, law_offset) if sensing == "lidar" else None
@@ -176,11 +181,17 @@ class _World:
         self.outcome = "collision" if collided else "goal" if self.straight <= config.goal_tolerance else None
 
     def geometries(self) -> np.ndarray:
+        if self._geometries is not None:
+            return self._geometries
         return np.concatenate([self.static, np.array([o.geometry for o in self.moving], dtype=object)])
 
     def clearance(self) -> float:
         g = self.geometries()
         return float(self.shapely.distance(self.robot.geometry, g).min()) if len(g) else math.inf
+
+    def scan_message(self) -> dict[str, Any]:
+        """The LiDAR's scan now, as ``env.get_lidar_scan()`` gives it."""
+        return self.stepper.message() if self.stepper is not None else self.env.get_lidar_scan()
 
     def circles(self) -> torch.Tensor:
         return torch.tensor([_circle(o) for o in self.obstacles], dtype=DTYPE)  # (K, 3)
@@ -200,7 +211,10 @@ class _World:
             compensate_lag(robot, phi_cmd)
         phi = applied_steering(robot)
         self.keep(phi_cmd, phi, p, theta_rep)
-        self.env.step(action(phi_cmd, c))
+        if self.stepper is not None:
+            self.stepper.step(action(phi_cmd, c))
+        else:
+            self.env.step(action(phi_cmd, c))
         x, y, self.theta = law_pose(robot.state, self.law_offset)
         self.length += math.hypot(x - self.x, y - self.y)
         self.x, self.y = x, y
@@ -208,7 +222,7 @@ class _World:
         self.effort += abs(phi)
         self.clear = self.clearance()
         self.min_clear = min(self.min_clear, self.clear)
-        if robot.collision:
+        if (self.stepper.collision if self.stepper is not None else robot.collision):
             self.outcome = "collision"
         elif math.hypot(self.goal[0] - x, self.goal[1] - y) <= c.goal_tolerance:
             self.outcome = "goal"
@@ -223,7 +237,7 @@ class _World:
 
 
 def _perceive(worlds: list[_World], config: RobotConfig) -> Perception:
-    """Every world's perception, ``(N,)`` each (ended worlds too: their frozen pose)."""
+    """The perception of each of ``worlds``, ``(N,)`` each."""
     if worlds[0].mount is None:  # exact: our geometry perception of the current circles
         tables = [w.circles() for w in worlds]
         k = max(len(t) for t in tables)
@@ -235,7 +249,15 @@ def _perceive(worlds: list[_World], config: RobotConfig) -> Perception:
         gx, gy = (torch.tensor([w.goal[i] for w in worlds], dtype=DTYPE) for i in (0, 1))
         scene = Scene(x, y, th, gx, gy, obs[:, 0, 0], obs[:, 0, 1], obs[:, 0, 2], obs, mask)
         return perceive_scene(scene, config)
-    scans = [scan_from_message(w.env.get_lidar_scan()) for w in worlds]
+    if all(w.stepper is not None for w in worlds):  # the static stepper's arrays, no message round trip
+        first = worlds[0].stepper.lidar
+        same = all(w.stepper.lidar.number == first.number and w.mount == worlds[0].mount for w in worlds)
+        if same:
+            ranges = np.stack([np.where(w.stepper.valid, w.stepper.ranges, np.inf) for w in worlds])
+            batch = LaserScan(torch.from_numpy(ranges), float(first.angle_min), float(first.angle_inc),
+                              float(first.range_min), float(first.range_max))  # fmt: skip
+            return perceive_scan(batch, config.field_of_view_deg, config.sensor_range, *worlds[0].mount)
+    scans = [scan_from_message(w.scan_message()) for w in worlds]
     first = scans[0]
     geometry = lambda sc: (sc.n_beams, sc.angle_min, sc.angle_increment, sc.range_min, sc.range_max)  # noqa: E731
     if all(geometry(sc) == geometry(first) and w.mount == worlds[0].mount for sc, w in zip(scans, worlds, strict=True)):
@@ -244,6 +266,13 @@ def _perceive(worlds: list[_World], config: RobotConfig) -> Perception:
     parts = [perceive_scan(sc, config.field_of_view_deg, config.sensor_range, *w.mount) for sc, w in
              zip(scans, worlds, strict=True)]  # fmt: skip
     return Perception(*(torch.stack([getattr(p, f) for p in parts]) for f in Perception._fields))
+
+
+def open_worlds(worlds: Sequence[str | os.PathLike], seed: int | None = 0) -> list[Any]:
+    """IR-SIM environments of the world files (headless), to drive several policies in with ``drive_many(...,
+    envs=...)``; the caller ends them (``env.end(0)``)."""
+    irsim = require_irsim()
+    return [irsim.make(str(path), display=False, log_level="ERROR", seed=seed) for path in worlds]
 
 
 def drive_many(
@@ -256,9 +285,11 @@ def drive_many(
     lag: str = "native",
     record: bool = False,
     seed: int | None = 0,
+    fast: bool = True,
+    envs: Sequence[Any] | None = None,
 ) -> list[IrsimRun]:
     """Drive the first robot of each IR-SIM world file with ``policy`` to its end, the worlds in lockstep (one
-    batched policy call per step; each world is its own IR-SIM environment).
+    batched policy call per step for the worlds still running; each world is its own IR-SIM environment).
 
     Args:
         worlds: IR-SIM world YAML files.
@@ -271,36 +302,49 @@ def drive_many(
         lag: ``"native"`` (IR-SIM's one-step steering lag) or ``"compensate"``.
         record: keep the per-step record (and geometries, for rendering).
         seed: IR-SIM's random seed of each environment (rvo, noise); None leaves it.
+        fast: step worlds whose obstacles never move with :class:`~neurofuzzy.irsim.fast.StaticStepper` (IR-SIM's
+            own robot step and ray casting without the per-step rebuild); False: ``env.step`` everywhere.
+        envs: environments of ``worlds`` from :func:`open_worlds`, reset here and left open (None: made and
+            ended here).
     """
     if sensing not in ("lidar", "exact"):
         raise ValueError(f"sensing must be 'lidar' or 'exact', got {sensing!r}")
     if lag not in LAG_MODES:
         raise ValueError(f"lag must be one of {LAG_MODES}, got {lag!r}")
+    if envs is not None and len(envs) != len(worlds):
+        raise ValueError(f"got {len(envs)} environments for {len(worlds)} worlds")
     from neurofuzzy.irsim.worlds import read_world
 
     irsim = require_irsim()
-    active: list[_World] = []
+    made: list[Any] = []
     try:
-        for path in worlds:
+        every: list[_World] = []
+        for i, path in enumerate(worlds):
             doc = read_world(path)
             offset = law_offset
             if offset is None:
                 offset = float(((doc.get("custom") or {}).get("neurofuzzy") or {}).get("law_offset", 0.0))
-            env = irsim.make(str(path), display=False, log_level="ERROR", seed=seed)
-            active.append(_World(env, Path(path).stem, config, offset, sensing, record))
-        every = list(active)
+            if envs is None:
+                env = irsim.make(str(path), display=False, log_level="ERROR", seed=seed)
+                made.append(env)
+            else:
+                env = envs[i]
+                env.reset()
+            every.append(_World(env, Path(path).stem, config, offset, sensing, record, fast))
         discs, mask = _disc_table(every)
         goal_x, goal_y = (torch.tensor([w.goal[i] for w in every], dtype=DTYPE) for i in (0, 1))
-        while any(w.outcome is None for w in every):
-            p = _perceive(every, config)
-            x, y, th = (torch.tensor([getattr(w, a) for w in every], dtype=DTYPE) for a in ("x", "y", "theta"))
-            phi, theta_rep = policy(Observation(x, y, th, goal_x, goal_y, p, discs, mask))
+        while running := [i for i, w in enumerate(every) if w.outcome is None]:
+            now = [every[i] for i in running]
+            idx = torch.tensor(running)
+            p = _perceive(now, config)
+            x, y, th = (torch.tensor([getattr(w, a) for w in now], dtype=DTYPE) for a in ("x", "y", "theta"))
+            sub = (discs[idx], mask[idx]) if discs is not None else (None, None)
+            phi, theta_rep = policy(Observation(x, y, th, goal_x[idx], goal_y[idx], p, *sub))
             phi = phi.to(DTYPE).reshape(-1).clamp(-config.phi_max, config.phi_max).tolist()
             theta_rep = theta_rep.to(DTYPE).reshape(-1).tolist()
             seen = p.theta_obs.tolist(), p.d_obs.tolist(), p.seen.tolist()
-            for i, w in enumerate(every):
-                if w.outcome is None:
-                    w.step(phi[i], lag, (seen[0][i], seen[1][i], seen[2][i]), theta_rep[i])
+            for j, w in enumerate(now):
+                w.step(phi[j], lag, (seen[0][j], seen[1][j], seen[2][j]), theta_rep[j])
         if record:
             p = _perceive(every, config)
             for i, w in enumerate(every):
@@ -308,8 +352,8 @@ def drive_many(
                                                              bool(p.seen[i])), math.nan)  # fmt: skip
         return [w.result() for w in every]
     finally:
-        for w in active:
-            w.env.end(0)
+        for env in made:
+            env.end(0)
 
 
 def _disc_table(worlds: list[_World]) -> tuple[torch.Tensor | None, torch.Tensor | None]:

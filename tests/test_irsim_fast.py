@@ -1,0 +1,96 @@
+"""The static-world stepper: the same drive as IR-SIM's env.step, its LiDAR to the same ranges (headless)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("irsim")
+
+from neurofuzzy.irsim.bridge import LawPolicy, drive_many, open_worlds  # noqa: E402
+from neurofuzzy.irsim.conventions import Car, action  # noqa: E402
+from neurofuzzy.irsim.fast import StaticStepper, static_problem  # noqa: E402
+from neurofuzzy.irsim.generate import make_world  # noqa: E402
+from neurofuzzy.irsim.worlds import write_worlds  # noqa: E402
+from neurofuzzy.world.navigation import DEFAULT_CONFIG  # noqa: E402
+
+#: Short drives (the first obstacle is in view from the start): a timeout after this many steps.
+SHORT = dataclasses.replace(DEFAULT_CONFIG, max_steps=120)
+#: Shorter still where IR-SIM's env.step moves pedestrians.
+SHORTER = dataclasses.replace(DEFAULT_CONFIG, max_steps=40)
+
+
+def worlds(tmp_path, kinds, seed=3):
+    rng = np.random.default_rng(seed)
+    return write_worlds([make_world(k, rng, f"{k}-{i}", Car()) for i, k in enumerate(kinds)], tmp_path)
+
+
+def swerve(inputs):
+    """A repulsive controller that turns away from what it sees, harder when nearer (deg)."""
+    theta, d = inputs[:, 0], inputs[:, 1]
+    return (-torch.sign(theta) * 60.0 * torch.exp(-d / 10.0)).unsqueeze(-1)
+
+
+def test_the_stepper_drives_as_env_step(tmp_path):
+    paths = worlds(tmp_path, ["open", "rooms"])
+    policy = LawPolicy(swerve, SHORT)
+    fast = drive_many(paths, policy, config=SHORT, record=True)
+    slow = drive_many(paths, policy, config=SHORT, record=True, fast=False)
+    for a, b in zip(fast, slow, strict=True):
+        assert (a.outcome, a.steps) == (b.outcome, b.steps)
+        assert a.path_length == pytest.approx(b.path_length, abs=1e-9)
+        assert a.min_clearance == pytest.approx(b.min_clearance, abs=1e-9)
+        np.testing.assert_allclose(a.record["x"], b.record["x"], atol=1e-9)
+        np.testing.assert_allclose(a.record["theta"], b.record["theta"], atol=1e-9)
+        np.testing.assert_allclose(a.record["d_obs"], b.record["d_obs"], atol=1e-9)
+        assert a.record["seen"] == b.record["seen"]
+    assert any(any(r.record["seen"]) for r in fast)  # the scans saw something
+
+
+def test_the_stepper_scans_as_irsims_lidar(tmp_path):
+    (path,) = worlds(tmp_path, ["rooms"])
+    ours, theirs = open_worlds([path, path])
+    try:
+        stepper = StaticStepper(ours)
+        lidar = theirs.robot_list[0].lidar
+        for k in range(40):
+            phi = 0.4 * np.sin(k / 5.0)
+            stepper.step(action(phi))
+            theirs.step(action(phi))
+            np.testing.assert_allclose(ours.robot_list[0].state, theirs.robot_list[0].state, atol=1e-12)
+            np.testing.assert_array_equal(stepper.valid, lidar.valid)
+            np.testing.assert_allclose(stepper.ranges, lidar.range_data, atol=1e-9)
+        assert stepper.valid.any() and not stepper.valid.all()  # walls in view, some beams miss
+        assert stepper.collision == theirs.robot_list[0].collision
+    finally:
+        ours.end(0)
+        theirs.end(0)
+
+
+def test_a_moving_world_is_stepped_by_irsim(tmp_path):
+    (path,) = worlds(tmp_path, ["moving"])
+    (env,) = open_worlds([path])
+    try:
+        assert "moves" in static_problem(env)
+        with pytest.raises(ValueError, match="not a static world"):
+            StaticStepper(env)
+    finally:
+        env.end(0)
+
+
+def test_reused_environments_drive_as_fresh_ones(tmp_path):
+    paths = worlds(tmp_path, ["open", "moving"])
+    policy = LawPolicy(swerve, SHORTER)
+    envs = open_worlds(paths)
+    try:
+        first = drive_many(paths, policy, config=SHORTER, envs=envs)
+        again = drive_many(paths, policy, config=SHORTER, envs=envs)
+    finally:
+        for env in envs:
+            env.end(0)
+    fresh = drive_many(paths, policy, config=SHORTER)
+    for a, b, c in zip(first, again, fresh, strict=True):
+        assert a.outcome == b.outcome == c.outcome and a.steps == b.steps == c.steps
+        assert a.path_length == pytest.approx(b.path_length, abs=1e-9)
+        assert a.path_length == pytest.approx(c.path_length, abs=1e-9)
