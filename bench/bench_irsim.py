@@ -95,8 +95,11 @@ def main(argv: list[str] | None = None) -> int:
                     summary = {"label": f"{kind}: {label}", "kind": kind, "controller": label, **summarise(these),
                                "wall_s": wall, "world_steps": steps}  # fmt: skip
                     summaries.append(summary)
-                    print(format_summaries([summary]).splitlines()[-1],
-                          f"  ({wall:.0f} s, {1e3 * wall / max(steps, 1):.2f} ms per world-step)", flush=True)
+                    print(
+                        format_summaries([summary]).splitlines()[-1],
+                        f"  ({wall:.0f} s, {1e3 * wall / max(steps, 1):.2f} ms per world-step)",
+                        flush=True,
+                    )
             finally:
                 for env in envs:
                     env.end(0)
@@ -104,8 +107,15 @@ def main(argv: list[str] | None = None) -> int:
           f"{time.perf_counter() - started:.0f} s wall, 1 thread")  # fmt: skip
     print(format_summaries(summaries))
     if a.json:
-        meta = {"n": a.n, "seed": a.seed, "law_offset": a.law_offset, "lag": a.lag, "default": a.default,
-                "target": a.target, "env_step": a.env_step}
+        meta = {
+            "n": a.n,
+            "seed": a.seed,
+            "law_offset": a.law_offset,
+            "lag": a.lag,
+            "default": a.default,
+            "target": a.target,
+            "env_step": a.env_step,
+        }
         write_text_atomic(a.json, json.dumps({"settings": meta, "summaries": summaries}, indent=2) + "\n")
     if a.csv:
         write_rows_csv(rows, a.csv)

@@ -222,7 +222,7 @@ class _World:
         self.effort += abs(phi)
         self.clear = self.clearance()
         self.min_clear = min(self.min_clear, self.clear)
-        if (self.stepper.collision if self.stepper is not None else robot.collision):
+        if self.stepper.collision if self.stepper is not None else robot.collision:
             self.outcome = "collision"
         elif math.hypot(self.goal[0] - x, self.goal[1] - y) <= c.goal_tolerance:
             self.outcome = "goal"
