@@ -94,3 +94,23 @@ def test_reused_environments_drive_as_fresh_ones(tmp_path):
         assert a.outcome == b.outcome == c.outcome and a.steps == b.steps == c.steps
         assert a.path_length == pytest.approx(b.path_length, abs=1e-9)
         assert a.path_length == pytest.approx(c.path_length, abs=1e-9)
+
+
+def test_a_collision_names_what_was_hit_and_where(tmp_path):
+    from neurofuzzy.irsim.bridge import body_part
+    from neurofuzzy.irsim.generate import wall
+    from neurofuzzy.irsim.worlds import circle, world_dict, write_worlds
+
+    ahead = world_dict((0.0, 0.0, 0.0), (40.0, 0.0), [circle(8.0, 0.0, 2.0)], Car())
+    beside = world_dict((0.0, 0.0, 0.0), (40.0, 0.0), [wall([(-5.0, 0.9), (30.0, 0.9)])], Car())  # 0.3 off the side
+    paths = write_worlds([ahead, beside], tmp_path)
+    straight = LawPolicy(lambda x: torch.zeros(x.shape[0], 1, dtype=x.dtype), SHORT)
+    for fast in (True, False):
+        head_on = drive_many(paths[:1], straight, config=SHORT, fast=fast)
+        assert head_on[0].outcome == "collision" and head_on[0].hit == "circle/front"
+    # turning left into a wall 0.3 beside the body
+    left = LawPolicy(lambda x: torch.full((x.shape[0], 1), -90.0, dtype=x.dtype), SHORT)
+    (run,) = drive_many(paths[1:], left, config=SHORT)
+    assert run.outcome == "collision" and run.hit.startswith("wall/")
+    assert body_part(2.2, 2.6, 0.3) == "front" and body_part(1.0, 2.6, 0.3) == "side"
+    assert body_part(-0.1, 2.6, 0.3) == "rear"

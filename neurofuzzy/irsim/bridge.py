@@ -122,7 +122,8 @@ class IrsimRun:
     commanded, rad), ``phi`` (the angle that turned the heading in that step, rad), ``theta_obs`` (deg),
     ``d_obs``, ``seen``, ``theta_rep`` (deg), ``clearance`` (body to the nearest obstacle), ``moving`` and
     ``body`` (shapely geometries of the moving obstacles and of the robot); ``static`` holds the static
-    obstacles' geometries.
+    obstacles' geometries. ``hit`` (a collision only): what the body touched and where, ``KIND/PART`` (see
+    :func:`collision_kind`).
     """
 
     world: str
@@ -138,6 +139,27 @@ class IrsimRun:
     problems: list[str]
     record: dict[str, list] | None = None
     static: list | None = None
+    hit: str | None = None
+
+
+#: Where on the body a collision happened: ``front`` within this far of the nose, ``rear`` behind the rear axle.
+FRONT_BAND = 0.5
+
+
+def collision_kind(obstacle: Any, moving: bool) -> str:
+    """The kind of IR-SIM obstacle a body touched: ``pedestrian`` (it moves), ``wall`` (a ``linestring``),
+    ``circle``, ``polygon`` or IR-SIM's shape name."""
+    if moving:
+        return "pedestrian"
+    return {"linestring": "wall"}.get(obstacle.shape, obstacle.shape)
+
+
+def body_part(contact_x: float, length: float, rear_overhang: float) -> str:
+    """``front`` / ``side`` / ``rear``: where along the body (``contact_x`` units ahead of the rear axle) it
+    touched; ``front`` is the last :data:`FRONT_BAND` units before the nose."""
+    if contact_x >= length - rear_overhang - FRONT_BAND:
+        return "front"
+    return "rear" if contact_x < 0 else "side"
 
 
 def _circle(obj: Any) -> tuple[float, float, float] | None:
@@ -177,8 +199,11 @@ class _World:
         self.straight = math.hypot(self.goal[0] - self.x, self.goal[1] - self.y)
         self.clear = self.min_clear = self.clearance()
         self.steps, self.length, self.effort = 0, 0.0, 0.0
+        self.hit: str | None = None
         collided = len(self.geometries()) and bool(shapely.intersects(robot.geometry, self.geometries()).any())
         self.outcome = "collision" if collided else "goal" if self.straight <= config.goal_tolerance else None
+        if collided:
+            self.hit = self.what_hit()
 
     def geometries(self) -> np.ndarray:
         if self._geometries is not None:
@@ -224,16 +249,33 @@ class _World:
         self.min_clear = min(self.min_clear, self.clear)
         if self.stepper.collision if self.stepper is not None else robot.collision:
             self.outcome = "collision"
+            self.hit = self.what_hit()
         elif math.hypot(self.goal[0] - x, self.goal[1] - y) <= c.goal_tolerance:
             self.outcome = "goal"
         elif self.steps >= c.max_steps:
             self.outcome = "timeout"
 
+    def what_hit(self) -> str | None:
+        """``KIND/PART`` of the first obstacle the body intersects now (None: none does)."""
+        sh, robot = self.shapely, self.robot
+        objs = [o for o in self.obstacles if o not in self.moving] + self.moving
+        touching = np.flatnonzero(sh.intersects(robot.geometry, self.geometries()))
+        if not len(touching):
+            return None
+        o = objs[touching[0]]
+        contact = sh.intersection(robot.geometry, o.geometry).centroid
+        xr, yr, th = (float(v) for v in robot.state[:3, 0])
+        ahead = (contact.x - xr) * math.cos(th) + (contact.y - yr) * math.sin(th)
+        xs = sh.get_coordinates(robot.geometry)
+        rel = (xs[:, 0] - xr) * math.cos(th) + (xs[:, 1] - yr) * math.sin(th)
+        length, back = float(rel.max() - rel.min()), float(-rel.min())
+        return f"{collision_kind(o, o in self.moving)}/{body_part(ahead, length, back)}"
+
     def result(self) -> IrsimRun:
         effort = math.degrees(self.effort / self.steps) if self.steps else 0.0
         return IrsimRun(self.name, self.outcome, self.steps, self.length, self.straight, self.min_clear, effort,
                         self.start, self.goal, self.discs, self.problems, self.rows,
-                        list(self.static) if self.rows is not None else None)  # fmt: skip
+                        list(self.static) if self.rows is not None else None, self.hit)  # fmt: skip
 
 
 def _perceive(worlds: list[_World], config: RobotConfig) -> Perception:

@@ -16,6 +16,8 @@ column                      unit   meaning
 ``path_ratio_opt``          1      path_length / l_opt (empty without l_opt)
 ``min_clearance``           units  smallest distance from the body (IR-SIM's footprint) to any obstacle
 ``steering_effort``         deg    mean abs steering angle applied
+``hit``                     --     a collision's ``KIND/PART``: circle, polygon, wall or pedestrian, and the
+                                   body's front (its last 0.5 units), side or rear (behind the rear axle)
 ==========================  =====  ==========================================================================
 
 The summary (:func:`summarise`): ``n``, ``success_rate``, ``collision_rate``, ``timeout_rate``,
@@ -41,7 +43,7 @@ from neurofuzzy.world.scenarios import Scenarios
 
 #: Columns of :func:`run_rows` and the per-world CSV.
 RUN_COLUMNS = ("world", "controller", "outcome", "steps", "path_length", "straight", "path_ratio", "l_opt",
-               "path_ratio_opt", "min_clearance", "steering_effort")  # fmt: skip
+               "path_ratio_opt", "min_clearance", "steering_effort", "hit")  # fmt: skip
 #: Keys of :func:`summarise`.
 SUMMARY_KEYS = ("n", "success_rate", "collision_rate", "timeout_rate", "mean_path_ratio", "mean_path_ratio_opt",
                 "worst_clearance", "mean_clearance", "steering_effort")  # fmt: skip
@@ -68,7 +70,7 @@ def run_rows(runs: Sequence[IrsimRun], controller: str, config: RobotConfig = DE
                      "path_length": r.path_length, "straight": r.straight,
                      "path_ratio": r.path_length / r.straight if r.straight > 0 else None, "l_opt": opt,
                      "path_ratio_opt": r.path_length / opt if opt else None, "min_clearance": r.min_clearance,
-                     "steering_effort": r.steering_effort})  # fmt: skip
+                     "steering_effort": r.steering_effort, "hit": r.hit})  # fmt: skip
     return rows
 
 
