@@ -68,6 +68,20 @@ def test_the_stepper_scans_as_irsims_lidar(tmp_path):
         theirs.end(0)
 
 
+def test_a_moving_world_drives_as_env_step(tmp_path):
+    paths = worlds(tmp_path, ["moving"], seed=5)
+    policy = LawPolicy(swerve, SHORTER)
+    (fast,) = drive_many(paths, policy, config=SHORTER, record=True)  # env.step, the LiDAR cast by Caster
+    (slow,) = drive_many(paths, policy, config=SHORTER, record=True, fast=False)
+    assert (fast.outcome, fast.steps) == (slow.outcome, slow.steps)
+    np.testing.assert_allclose(fast.record["x"], slow.record["x"], atol=1e-9)
+    np.testing.assert_allclose(fast.record["d_obs"], slow.record["d_obs"], atol=1e-9)
+    moved = [g.centroid.y for g in fast.record["moving"][0]], [g.centroid.y for g in fast.record["moving"][-1]]
+    assert moved[0] != pytest.approx(moved[1], abs=0.5)  # the pedestrians walked
+    ped = [[g.centroid.y for g in m] for m in fast.record["moving"]]
+    np.testing.assert_allclose(ped, [[g.centroid.y for g in m] for m in slow.record["moving"]], atol=1e-9)
+
+
 def test_a_moving_world_is_stepped_by_irsim(tmp_path):
     (path,) = worlds(tmp_path, ["moving"])
     (env,) = open_worlds([path])

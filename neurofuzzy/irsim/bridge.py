@@ -176,7 +176,7 @@ class _World:
                  fast: bool = True):  # fmt: skip
         import shapely
 
-        from neurofuzzy.irsim.fast import StaticStepper, static_problem
+        from neurofuzzy.irsim.fast import Caster, StaticStepper, lidar_problem, static_problem, uninstall
 
         self.shapely, self.env, self.name, self.config, self.law_offset = shapely, env, name, config, law_offset
         self.robot = robot = env.robot_list[0]
@@ -187,7 +187,10 @@ class _World:
         circles = [_circle(o) for o in self.obstacles]
         self.all_circles = bool(circles) and all(c is not None for c in circles)
         self.discs = torch.tensor(circles, dtype=DTYPE) if self.all_circles and not self.moving else None
+        uninstall(env)  # a reused environment's LiDAR is IR-SIM's own again
         self.stepper = StaticStepper(env) if fast and static_problem(env) is None else None
+        if fast and self.stepper is None and robot.lidar is not None and lidar_problem(env) is None:
+            Caster(env).install()  # env.step as it is, the LiDAR cast with IR-SIM's kernel, static edges once
         self._geometries = None if self.moving else self.static
         if sensing == "exact" and not self.all_circles:
             raise ValueError(f"{name}: exact sensing needs a world of circles")
