@@ -1,6 +1,7 @@
 """Our controllers in IR-SIM worlds of each kind: success / collisions / path ratio / worst footprint clearance.
 
     python bench/bench_irsim.py --default runs/NAME/controller.json                 # 100 worlds of each kind
+    python bench/bench_irsim.py --no-paper --no-expert --target runs/CAR/controller.json --kinds open-circles open rooms
     python bench/bench_irsim.py --default /tmp/run/controller.json --n 20 --json out.json --csv per_world.csv \\
         --render docs/figures/irsim/drive.gif
 
@@ -9,9 +10,12 @@ open fields of circles, open fields of circles and convex polygons, walled rooms
 fields with 1-2 pedestrians (``dash`` / ``rvo``). The car is the issue's 2.6 x 1.2 (rear overhang 0.3, wheelbase
 2, +-30 deg), the law and a 181-beam LiDAR (+-90 deg, range 30) at the rear axle unless ``--law-offset`` moves
 both ahead, IR-SIM's steering lag as it is (``--lag compensate`` to remove it). Controllers: ``paper`` (the
-untrained Table 1), ``--default`` (a ``python train.py`` controller; skipped when not given) and the scripted
-expert on the worlds it can plan in (static circles). Threads pinned to 1; the wall time is printed (a shared
-machine's figure). ``--json`` / ``--csv`` are written atomically.
+untrained Table 1), ``--default`` (a ``python train.py`` controller; skipped when not given), ``--target`` (one
+trained with the car's body and the noisy scan) and the scripted expert on the worlds it can plan in (static
+circles). Each world's IR-SIM environment is made once and reset for every controller; worlds of static obstacles
+are stepped by :class:`neurofuzzy.irsim.fast.StaticStepper` (the same outcomes as ``env.step``; ``--env-step``
+to use IR-SIM's step throughout). Threads pinned to 1; the wall time and the milliseconds per world-step are
+printed (a shared machine's figures). ``--json`` / ``--csv`` are written atomically.
 """
 
 from __future__ import annotations
