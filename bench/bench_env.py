@@ -6,7 +6,7 @@ Both environments come from ``gymnasium.make`` (so both carry gymnasium's defaul
 actions drawn from their action spaces before the clock starts (``Box.sample()`` alone costs ~35 us, more than a
 step), resetting when an episode ends; the median over ``--repeats`` is printed, and their ratio.
 Also: ``neurofuzzy/ObstacleAvoidance-v0`` driven by the paper's Table 1 as a numpy policy
-(:func:`neurofuzzy.world.environment.numpy_controller`), and the vector environment's robot-steps/s with
+(:func:`neurofuzzy.envs.environment.numpy_controller`), and the vector environment's robot-steps/s with
 ``--num-envs`` robots. Timings on a shared machine: compare within one run.
 """
 
@@ -21,8 +21,8 @@ import numpy as np
 import torch
 
 import neurofuzzy.envs  # noqa: F401  (registers the id)
+from neurofuzzy.envs.environment import numpy_controller
 from neurofuzzy.fuzzy.controller_file import paper_controller
-from neurofuzzy.world.environment import numpy_controller
 
 
 def steps_per_second(env: gym.Env, steps: int, policy=None) -> float:

@@ -1,4 +1,4 @@
-"""The Gymnasium environment (neurofuzzy.world.environment, registered by neurofuzzy.envs)."""
+"""The Gymnasium environment (neurofuzzy.envs.environment, registered by neurofuzzy.envs)."""
 
 import gymnasium as gym
 import numpy as np
@@ -7,8 +7,8 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 import neurofuzzy.envs
+from neurofuzzy.envs.environment import ObstacleAvoidanceEnv, ObstacleAvoidanceVectorEnv, numpy_controller
 from neurofuzzy.fuzzy.controller_file import paper_controller
-from neurofuzzy.world.environment import ObstacleAvoidanceEnv, ObstacleAvoidanceVectorEnv, numpy_controller
 from neurofuzzy.world.scenarios import CLUTTERED_TEST_PATH, TEST_PATH, load_scenarios
 from neurofuzzy.world.simulator import simulate
 

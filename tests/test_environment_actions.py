@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import neurofuzzy.envs
-from neurofuzzy.world.environment import ObstacleAvoidanceEnv, ObstacleAvoidanceVectorEnv
+from neurofuzzy.envs.environment import ObstacleAvoidanceEnv, ObstacleAvoidanceVectorEnv
 from neurofuzzy.world.scenarios import TEST_PATH, load_scenarios
 
 

@@ -88,13 +88,13 @@ def test_a_device_this_machine_lacks_is_refused_before_fitting():
             ANFISRegressor(device="cuda").fit(*data(30))
 
 
-HYBRID_STOP = "epoch [12]: (a step made the parameters non-finite|the least-squares regressors)"
+#: The one trainer's stop: the step that overflows names its parameter group (or the loss, or the regressors).
+DIVERGED = r"epoch [12]: the (\w+ became (inf|nan) after an optimiser step|loss became inf|least-squares regressors)"
 
 
-@pytest.mark.parametrize("method, first_bad", [("hybrid", HYBRID_STOP), ("autograd", "epoch 1: the loss became inf"),
-                                               ("manual", "epoch 1: the loss became inf")])  # fmt: skip
-def test_a_diverging_fit_stops_naming_the_epoch(method, first_bad):
-    with pytest.raises(FloatingPointError, match=first_bad + r".*lr 1e\+300 too large"):
+@pytest.mark.parametrize("method", ["hybrid", "autograd", "manual"])
+def test_a_diverging_fit_stops_naming_the_epoch(method):
+    with pytest.raises(FloatingPointError, match=DIVERGED + r".*lr 1e\+300 too large"):
         ANFISRegressor(method=method, lr=1e300, epochs=5).fit(*data(60))
 
 

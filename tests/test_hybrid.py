@@ -7,7 +7,10 @@ import torch
 
 from neurofuzzy.fuzzy.grid import grid_layer, to_raw_units_
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
-from neurofuzzy.learn.hybrid import NormalisedStep, StepSizeRule, fit_layer, least_squares_consequents
+from neurofuzzy.learn.hybrid import fit_layer
+from neurofuzzy.learn.least_squares import least_squares_consequents
+from neurofuzzy.learn.optimizers import NormalisedStep, make_optimizer
+from neurofuzzy.learn.training import TrainConfig, Trainer
 from tests.test_layer_variants import make_layer
 
 
@@ -50,7 +53,7 @@ def test_more_unknowns_than_rows_gives_numpys_minimum_norm_solution():
     x, y = g.normal(size=(20, 3)), g.normal(size=(20, 2))
     a = numpy_regressors(layer.firing_strengths(torch.tensor(x)).detach().numpy(), x, 1)
     theta = np.linalg.lstsq(a, y, rcond=None)[0]
-    r, p = least_squares_consequents(layer, torch.tensor(x), torch.tensor(y), ridge=1e-13)
+    r, p = least_squares_consequents(layer, torch.tensor(x), torch.tensor(y), None, ridge=1e-13)
     np.testing.assert_allclose(np.concatenate([r.numpy(), p.reshape(-1, 2).numpy()]), theta, rtol=1e-5, atol=1e-7)
 
 
@@ -60,7 +63,7 @@ def test_a_rule_no_sample_fires_keeps_its_consequent():
         layer.term_centres[2] = 1e3  # far away from every sample: its column of A is 0
         layer.singletons[2] = 7.0
     x = torch.linspace(0, 1, 50, dtype=torch.float64).unsqueeze(1)
-    r, p = least_squares_consequents(layer, x, 2 * x + 1)
+    r, p = least_squares_consequents(layer, x, 2 * x + 1, None, ridge=1e-10)
     assert r[2].item() == pytest.approx(7.0) and torch.isfinite(p).all()
 
 
@@ -71,15 +74,28 @@ def test_normalised_step_has_the_asked_length():
     torch.testing.assert_close(torch.cat([a, b]).detach(), torch.tensor([-0.3, 0.0, 0.0, 0.0, -0.4]))
 
 
-def test_step_size_rule():
-    opt = NormalisedStep([torch.nn.Parameter(torch.zeros(1))], lr=1.0)
-    rule = StepSizeRule(opt)
+def test_normalised_step_leaves_a_held_group_out_of_the_length():
+    """A group with lr 0 (the hybrid's least-squares consequents) neither moves nor shortens the others' step."""
+    a, c = torch.nn.Parameter(torch.zeros(2)), torch.nn.Parameter(torch.zeros(1))
+    a.grad, c.grad = torch.tensor([3.0, 4.0]), torch.tensor([100.0])
+    make_optimizer({"centres": a, "singletons": c}, "jang", {"centres": 1.0, "singletons": 0.0}).step()
+    torch.testing.assert_close(a.detach(), torch.tensor([-0.6, -0.8]))
+    assert c.item() == 0.0
+
+
+def test_step_size_rule_scales_jangs_step_and_holds_the_consequents():
+    layer = grid_layer([-2, -2], [2, 2], 3, membership="gbell", order=1, dtype=torch.float64)
+    trainer = Trainer(layer, TrainConfig(method="hybrid", optimizer="jang", lr=1.0, step_adaptation=True))
+    assert isinstance(trainer.optimizer, NormalisedStep)
     for e in [5, 4, 3, 2, 1]:  # four decreases in a row
-        rule.update(e)
-    assert opt.param_groups[0]["lr"] == pytest.approx(1.1)
+        trainer.adapt_step_size(e)
+    lrs = {g["name"]: g["lr"] for g in trainer.optimizer.param_groups}
+    assert lrs["centres"] == lrs["widths"] == lrs["slopes"] == pytest.approx(1.1)
     for e in [2, 1, 2, 1]:  # with the 1 above: up, down, up, down
-        rule.update(e)
-    assert opt.param_groups[0]["lr"] == pytest.approx(1.1 * 0.9)
+        trainer.adapt_step_size(e)
+    lrs = {g["name"]: g["lr"] for g in trainer.optimizer.param_groups}
+    assert lrs["centres"] == pytest.approx(1.1 * 0.9)
+    assert lrs["singletons"] == lrs["coefficients"] == 0.0
 
 
 RUNS = [("hybrid", "Adam", 0.05), ("hybrid", "jang", 0.1), ("manual", "Adam", 0.05), ("autograd", "Adam", 0.05)]
@@ -145,10 +161,11 @@ def test_hybrid_callback_sees_least_squares_consequents_for_the_stepped_premise(
 
 
 def test_one_ridge_definition_for_the_robot_trainer_and_hybrid():
-    """Both trainers' least squares solve (A^T S A + lam I) theta = A^T S y + lam theta_0 with lam = ridge x
-    trace(A^T S A) / P (checked against numpy's normal equations), the robot trainer towards its singletons."""
+    """The one least squares (the robot's run and the estimator) solves (A^T S A + lam I) theta = A^T S y +
+    lam theta_0 with lam = ridge x trace(A^T S A) / P (checked against numpy's normal equations), towards the
+    current singletons (the robot's) or zero (the estimator's alpha)."""
     from neurofuzzy.fuzzy.controller_file import paper_controller
-    from neurofuzzy.learn.training import TrainingData, least_squares_singletons
+    from neurofuzzy.learn.training import TrainingData
 
     layer = paper_controller(dtype=torch.float64)
     g = np.random.default_rng(5)
@@ -161,7 +178,6 @@ def test_one_ridge_definition_for_the_robot_trainer_and_hybrid():
     theta_0 = layer.singletons.detach().numpy()
     expected = np.linalg.solve(gram + lam * np.eye(a.shape[1]), a.T @ (y * s[:, None]) + lam * theta_0)
     data = TrainingData(torch.tensor(x), torch.tensor(y), torch.tensor(s))
-    np.testing.assert_allclose(least_squares_singletons(layer, data, ridge).numpy(), expected, rtol=1e-9, atol=1e-9)
     r, _ = least_squares_consequents(layer, data.inputs, data.targets, data.weights, ridge)
     np.testing.assert_allclose(r.numpy(), expected, rtol=1e-9, atol=1e-9)
     zero = np.linalg.solve(gram + lam * np.eye(a.shape[1]), a.T @ (y * s[:, None]))

@@ -151,14 +151,14 @@ def test_singletons_stay_within_135_after_every_update(terms, method, monkeypatc
     import neurofuzzy.learn.training as training
 
     solved = []
-    solve = training.least_squares_singletons
+    solve = training.least_squares_consequents
 
     def solve_then_look(*a, **k):  # hybrid: the singletons come from least squares, not from the step
         out = solve(*a, **k)
-        solved.append(float(out.abs().max()))
+        solved.append(float(out[0].abs().max()))
         return out
 
-    monkeypatch.setattr(training, "least_squares_singletons", solve_then_look)
+    monkeypatch.setattr(training, "least_squares_consequents", solve_then_look)
     layer = build_controller(terms, True, dtype=torch.float64)
     cfg = TrainConfig(method=method, epochs=4, batch_size=100, lr=20.0, gamma_c=50.0, patience=10)
     trainer = Trainer(layer, cfg)

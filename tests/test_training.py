@@ -11,7 +11,7 @@ from neurofuzzy.learn.training import (
     Trainer,
     TrainingData,
     evaluate_loss,
-    least_squares_singletons,
+    least_squares_consequents,
 )
 from tests.test_equations import mapping_samples
 
@@ -50,7 +50,7 @@ def test_manual_method_is_eq_14_to_16():
 def test_hybrid_least_squares_matches_numpy():
     d = data(weights=True)
     layer = paper_controller(dtype=torch.float64)
-    c = least_squares_singletons(layer, d, ridge=0.0)
+    c, _ = least_squares_consequents(layer, d.inputs, d.targets, d.weights, ridge=0.0)
     phi = layer.firing_strengths(d.inputs).detach().numpy()
     sw = np.sqrt(d.weights.numpy())[:, None]
     expected, *_ = np.linalg.lstsq(phi * sw, d.targets.numpy() * sw, rcond=None)
@@ -61,7 +61,7 @@ def test_hybrid_keeps_the_singletons_of_rules_no_sample_fires():
     layer = paper_controller(dtype=torch.float64)
     far_corner = TrainingData(torch.tensor([[-90.0, 0.0]] * 50, dtype=torch.float64),
                               torch.full((50, 1), 20.0, dtype=torch.float64))  # fmt: skip
-    c = least_squares_singletons(layer, far_corner)
+    c, _ = least_squares_consequents(layer, far_corner.inputs, far_corner.targets, None, TrainConfig.ridge)
     assert torch.isfinite(c).all()
     # rule r21 (LR, L) is far from (-90, 0): its singleton stays where it was.
     assert c[20].item() == pytest.approx(layer.singletons[20].item(), abs=1e-6)
@@ -104,7 +104,7 @@ def test_early_stopping_after_patience():
 def test_jang_step_size_rule(losses, scale):
     trainer = Trainer(paper_controller(), TrainConfig(method="manual", step_adaptation=True, gamma_a=0.2))
     for loss in losses:
-        trainer._adapt_step_size(loss)
+        trainer.adapt_step_size(loss)
     assert trainer.state.step_scale == pytest.approx(scale)
     assert trainer.optimizer.param_groups[0]["lr"] == pytest.approx(0.2 * scale)
 

@@ -19,8 +19,7 @@ from neurofuzzy.fuzzy.gradients import consequent_parameters
 from neurofuzzy.fuzzy.grid import to_raw_units_
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer, constrain_
 from neurofuzzy.fuzzy.variables import attach_variables
-from neurofuzzy.learn.hybrid import least_squares_consequents, set_consequents_
-from neurofuzzy.learn.least_squares import ridge_lambda
+from neurofuzzy.learn.least_squares import least_squares_consequents, ridge_lambda, set_consequents_
 
 
 class ANFISClassifier(ANFISBase, ClassifierMixin, BaseEstimator):

@@ -13,7 +13,9 @@ from neurofuzzy.anfis.base import ALPHA_GRID, ANFISBase, check_scale, torch_thre
 from neurofuzzy.anfis.compat import BaseEstimator, RegressorMixin, check_is_fitted
 from neurofuzzy.fuzzy.grid import to_raw_units_
 from neurofuzzy.fuzzy.variables import attach_variables
-from neurofuzzy.learn.hybrid import METHODS, fit_layer, least_squares_consequents, rmse, set_consequents_
+from neurofuzzy.learn.hybrid import fit_layer, rmse
+from neurofuzzy.learn.least_squares import least_squares_consequents, set_consequents_
+from neurofuzzy.learn.training import METHODS
 
 
 class ANFISRegressor(ANFISBase, RegressorMixin, BaseEstimator):

@@ -6,9 +6,9 @@
     env = gym.make("neurofuzzy/ObstacleAvoidance-v0", render_mode="rgb_array")
     obs, info = env.reset(seed=0)
 
-Keyword arguments of ``gym.make`` go to :class:`neurofuzzy.world.environment.ObstacleAvoidanceEnv`
+Keyword arguments of ``gym.make`` go to :class:`neurofuzzy.envs.environment.ObstacleAvoidanceEnv`
 (``scenarios``, ``action_type``, ``config``, ``render_mode``); ``gym.make_vec(..., vectorization_mode=
-"vector_entry_point")`` gives the batched :class:`~neurofuzzy.world.environment.ObstacleAvoidanceVectorEnv`.
+"vector_entry_point")`` gives the batched :class:`~neurofuzzy.envs.environment.ObstacleAvoidanceVectorEnv`.
 """
 
 from neurofuzzy.extras import require
@@ -21,8 +21,8 @@ ENV_ID = "neurofuzzy/ObstacleAvoidance-v0"
 if ENV_ID not in registry:
     register(
         id=ENV_ID,
-        entry_point="neurofuzzy.world.environment:ObstacleAvoidanceEnv",
-        vector_entry_point="neurofuzzy.world.environment:ObstacleAvoidanceVectorEnv",
+        entry_point="neurofuzzy.envs.environment:ObstacleAvoidanceEnv",
+        vector_entry_point="neurofuzzy.envs.environment:ObstacleAvoidanceVectorEnv",
         max_episode_steps=None,  # the environment truncates itself after RobotConfig.max_steps
     )
 

@@ -1,5 +1,8 @@
 """The one ridge least-squares solver of the hybrid rule (robot trainer and estimator), and Jang's step-size rule.
 
+:func:`least_squares_consequents` is what the trainer calls each hybrid epoch (:mod:`neurofuzzy.learn.training`);
+:func:`solve_ridge` is the solver under it, also used by the estimator to re-solve on every row.
+
 Ridge definition (used everywhere a consequent is solved): for regressors A ``(B, P)``, targets Y ``(B, K)``,
 sample weights S and a prior theta_0 ``(P, K)``,
 
@@ -14,8 +17,16 @@ shrinks the consequents).
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import torch
+
+from neurofuzzy.fuzzy.consequents import regressors, split_solution
+from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
+
+#: Where the ridge pulls the consequents: ``"current"`` (the layer's own: a rule no sample fires keeps its value)
+#: or ``"zero"`` (a ridge regression that shrinks them: the estimator's ``alpha``).
+Prior = Literal["current", "zero"]
 
 
 def ridge_lambda(a: torch.Tensor, ridge: float) -> float:
@@ -72,3 +83,41 @@ def jang_step_factor(errors: list[float]) -> float | None:
     if d[0] > 0 > d[1] and d[2] > 0 > d[3]:
         return 0.9
     return None
+
+
+@torch.no_grad()
+def least_squares_consequents(
+    layer: FuzzyLayer,
+    x: torch.Tensor,
+    y_target: torch.Tensor,
+    weights: torch.Tensor | None,
+    ridge: float,
+    prior: Prior = "current",
+) -> tuple[torch.Tensor, torch.Tensor | None]:
+    """Consequents minimising the (weighted) squared error for the layer's current premises.
+
+    The regressors A = [w, w (x) x] (:func:`neurofuzzy.fuzzy.consequents.regressors`; for a zero-order layer the
+    normalised firing strengths w) go to :func:`solve_ridge` with the module's ridge definition, pulled towards
+    ``prior``. Shapes: x ``(B, M)``, y_target ``(B, K)``, weights ``(B,)`` or None. Returns ``(singletons (N, K),
+    coefficients (N, M, K) or None)``.
+
+    Raises:
+        FloatingPointError: the firing strengths are not finite (:func:`solve_ridge`).
+    """
+    x = layer.prepare_input(x)
+    y_target = y_target.to(x).reshape(x.shape[0], layer.n_outputs)
+    a = regressors(layer.firing_strengths(x), x, layer.order)  # (B, P)
+    theta_now = None
+    if prior == "current":
+        current = [layer.singletons] + ([layer.coefficients.reshape(-1, layer.n_outputs)] if layer.order else [])
+        theta_now = torch.cat(current)  # (P, K)
+    theta = solve_ridge(a, y_target, ridge, theta_now, weights)
+    return split_solution(theta, layer.n_rules, layer.n_inputs, layer.order)
+
+
+@torch.no_grad()
+def set_consequents_(layer: FuzzyLayer, singletons: torch.Tensor, coefficients: torch.Tensor | None) -> None:
+    """Copy solved consequents (:func:`least_squares_consequents`) into the layer, in place."""
+    layer.singletons.copy_(singletons)
+    if coefficients is not None:
+        layer.coefficients.copy_(coefficients)

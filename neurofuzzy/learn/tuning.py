@@ -17,7 +17,7 @@ starting with the controller as it was (so tuning never returns something worse 
 ``sigma``                0.15       initial step size in θ units (θ = parameter / scale; see the parametrisation)
 ``seed``                 0          CMA-ES sampling and the per-generation scenario subsets
 ``scenarios``            100        tuning scenarios drawn per generation (0: the whole suite every generation)
-``patience``             30         stop after this many generations without a better validation cost (0: never)
+``patience``             60         stop after this many generations without a better validation cost (0: never)
 ``dtype``                float32    dtype of the tuning simulation (the validation runs in ``validation_dtype``)
 ``validation_dtype``     float64    dtype of the validation runs that choose the best candidate
 ``threads``              1          CPU threads of the simulation loop (as in ``simulate``)
@@ -60,14 +60,15 @@ CostFunction = Callable[[PopulationResult], torch.Tensor]
 
 @dataclass(frozen=True)
 class TuneConfig:
-    """Settings of a tuning run (see the module table)."""
+    """Settings of a tuning run (see the module table). Their defaults are the run's too: ``train.py --tune
+    cmaes`` (:class:`neurofuzzy.learn.tuning_phase.TuningSettings`) takes them from here."""
 
     generations: int = 150
     population: int = 16
     sigma: float = 0.15
     seed: int = 0
     scenarios: int = 100
-    patience: int = 30
+    patience: int = 60  # 30 stopped an imitation-only run at generation 49 (99.8 % on validation): docs/tuning.md
     dtype: str = "float32"
     validation_dtype: str = "float64"
     threads: int = 1

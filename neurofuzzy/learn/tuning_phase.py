@@ -28,7 +28,7 @@ from neurofuzzy.world.scenarios import Scenarios
 #: step; after aggregation (already 100 %, SPL 0.997 on validation) a small one. Chosen on the validation suite:
 #: from the aggregated controller, 0.15 found no better candidate in 30 generations, 0.03 took the validation cost
 #: from 0.0028 to 0.0013.
-AUTO_SIGMA = {"imitation": 0.15, "aggregated": 0.03}
+AUTO_SIGMA = {"imitation": TuneConfig.sigma, "aggregated": 0.03}
 
 
 def _tuning(cfg: TuningSettings) -> bool:
@@ -43,7 +43,9 @@ def _tuned(default: Any, help: str, unit: str = "", **kw: Any) -> Any:
 @dataclass(frozen=True)
 class TuningSettings:
     """Closed-loop tuning after the fit and aggregation: CMA-ES against the simulated task cost, no expert
-    (the ``tune`` section of :class:`neurofuzzy.learn.config.RunConfig`; docs/tuning.md)."""
+    (the ``tune`` section of :class:`neurofuzzy.learn.config.RunConfig`; docs/tuning.md). The tuner's settings
+    and the cost's weights default to :class:`~neurofuzzy.learn.tuning.TuneConfig`'s and
+    :class:`~neurofuzzy.learn.task_cost.TaskCost`'s (one default each); ``sigma`` 0 picks :data:`AUTO_SIGMA`."""
 
     method: Literal["none", "cmaes"] = setting("none", "closed-loop tuning after the fit and aggregation "
                                                "(cmaes: CMA-ES on the task cost, no expert)", flag="--tune",
@@ -51,23 +53,26 @@ class TuningSettings:
     scenarios: str = setting(f"{SHIPPED}scenarios/train.csv,{SHIPPED}scenarios/cluttered-train.csv,"
                              f"{SHIPPED}scenarios/stress-train.csv", "scenario suites (comma-separated) the "
                              "candidates of --tune cmaes and of the safety tuning drive", metavar="PATHS")
-    generations: int = _tuned(150, "CMA-ES generations at most", "generations", minimum=0)
-    population: int = _tuned(16, "candidates per generation, simulated in one batch", "candidates", minimum=2)
+    generations: int = _tuned(TuneConfig.generations, "CMA-ES generations at most", "generations", minimum=0)
+    population: int = _tuned(TuneConfig.population, "candidates per generation, simulated in one batch",
+                             "candidates", minimum=2)  # fmt: skip
     sigma: float = _tuned(0.0, "initial CMA-ES step size in theta units (theta = parameter / scale); 0: 0.15 after "
                           "an imitation-only fit, 0.03 after aggregation", "1", minimum=0)  # fmt: skip
-    subset: int = _tuned(100, "tuning scenarios drawn per generation (0: all)", "scenarios", minimum=0)
-    patience: int = _tuned(60, "stop after this many generations without a better validation cost (0: never)",
-                           "generations", minimum=0)  # fmt: skip
-    dtype: Literal["float32", "float64"] = _tuned("float32", "dtype of the tuning simulation (validation runs in "
-                                                  "the run's dtype)")  # fmt: skip
-    collision: float = _tuned(5.0, "cost per unit collision rate", "1", flag="--tune-collision-weight", minimum=0)
-    spl: float = _tuned(1.0, "cost per unit of mean (1 - SPL)", "1", flag="--tune-spl-weight", minimum=0)
-    clearance: float = _tuned(2.0, "cost per unit^2 of mean max(0, margin - clearance)^2", "1/units^2",
-                              flag="--tune-clearance-weight", minimum=0)  # fmt: skip
-    margin: float = _tuned(1.0, "clearance below this is penalised", "units", flag="--tune-clearance-margin",
-                           minimum=0)  # fmt: skip
-    effort: float = _tuned(0.0, "cost per degree of mean steering effort", "1/deg", flag="--tune-effort-weight",
-                           minimum=0)  # fmt: skip
+    subset: int = _tuned(TuneConfig.scenarios, "tuning scenarios drawn per generation (0: all)", "scenarios",
+                         minimum=0)  # fmt: skip
+    patience: int = _tuned(TuneConfig.patience, "stop after this many generations without a better validation "
+                           "cost (0: never)", "generations", minimum=0)  # fmt: skip
+    dtype: Literal["float32", "float64"] = _tuned(TuneConfig.dtype, "dtype of the tuning simulation (validation "
+                                                  "runs in the run's dtype)")  # fmt: skip
+    collision: float = _tuned(TaskCost.collision, "cost per unit collision rate", "1", flag="--tune-collision-weight",
+                              minimum=0)  # fmt: skip
+    spl: float = _tuned(TaskCost.spl, "cost per unit of mean (1 - SPL)", "1", flag="--tune-spl-weight", minimum=0)
+    clearance: float = _tuned(TaskCost.clearance, "cost per unit^2 of mean max(0, margin - clearance)^2",
+                              "1/units^2", flag="--tune-clearance-weight", minimum=0)  # fmt: skip
+    margin: float = _tuned(TaskCost.margin, "clearance below this is penalised", "units",
+                           flag="--tune-clearance-margin", minimum=0)  # fmt: skip
+    effort: float = _tuned(TaskCost.effort, "cost per degree of mean steering effort", "1/deg",
+                           flag="--tune-effort-weight", minimum=0)  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -67,6 +67,9 @@ outcome          condition (checked after moving, in this order)
 ``TIMEOUT``      ``max_steps`` steps taken
 ===============  =====================================================================
 
+The motion is eq. 1 integrated exactly over ``dt`` (:func:`neurofuzzy.world.kinematics.integrate`, one
+definition for these tensors and for the one-robot environment's floats).
+
 There is no drawing here; see :mod:`neurofuzzy.views.workspace_plots`.
 """
 
@@ -80,6 +83,7 @@ from typing import NamedTuple
 import torch
 
 from neurofuzzy.world.body import body_clearance, swept_body_hits
+from neurofuzzy.world.kinematics import integrate
 from neurofuzzy.world.navigation import (
     DEFAULT_CONFIG,
     RepulsiveController,
@@ -173,18 +177,6 @@ class SimulationResult(NamedTuple):
     min_clearance: torch.Tensor
     steering_effort: torch.Tensor
     trajectory: Trajectory | None = None
-
-
-def integrate(
-    x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor, phi: torch.Tensor, config: RobotConfig
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Exact solution of eq. 1 over ``config.dt`` for constant ``phi``, all ``(R,)``: (x', y', theta')."""
-    step = config.speed * config.dt  # arc length, units
-    turn = step * torch.tan(phi) / config.wheelbase  # omega * dt, rad
-    half = 0.5 * turn
-    chord = step * torch.sinc(half / math.pi)  # torch.sinc is sin(pi u)/(pi u)
-    mid = theta + half
-    return x + chord * torch.cos(mid), y + chord * torch.sin(mid), wrap_angle(theta + turn)
 
 
 class BatchRobots:

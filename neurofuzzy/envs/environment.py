@@ -3,8 +3,10 @@
 ``import neurofuzzy.envs`` registers it as ``neurofuzzy/ObstacleAvoidance-v0`` (``gymnasium.make``); the
 classes are :class:`ObstacleAvoidanceEnv` (one robot, stepped on plain Python floats so that a step costs
 microseconds) and :class:`ObstacleAvoidanceVectorEnv` (N robots on the batched simulator's tensors). The
-physics are those of :mod:`neurofuzzy.world.simulator` (eq. 1 integrated exactly over ``dt``, the same
-termination); the perception and the law are those of :mod:`neurofuzzy.world.navigation`.
+physics are those of :mod:`neurofuzzy.world.simulator`: eq. 1 integrated exactly over ``dt`` by the one
+definition both share (:func:`neurofuzzy.world.kinematics.integrate`, on floats here, on tensors there) and the same
+termination, whose outcome is the simulator's :class:`~neurofuzzy.world.simulator.Outcome`; the perception and the
+law are those of :mod:`neurofuzzy.world.navigation`.
 
 **Observation** ``Box(5,)`` float32
 
@@ -41,8 +43,9 @@ collision.
 
 **Termination**: ``terminated`` on reaching the target (distance <= ``goal_tolerance``) or on a collision
 (``d_obs < robot_radius`` for any obstacle), checked in that order after moving, as in the simulator;
-``truncated`` after ``max_steps`` (3000) steps. ``info`` holds ``outcome`` ("running", "goal",
-"collision", "timeout"), ``steps``, ``path_length`` and ``min_clearance`` (units), and the ``scenario`` id.
+``truncated`` after ``max_steps`` (3000) steps. ``info`` holds ``outcome`` (the :class:`Outcome` name in
+lower case: "running", "goal", "collision", "timeout"), ``steps``, ``path_length`` and ``min_clearance`` (units),
+and the ``scenario`` id.
 
 **Reset**: ``reset(seed=...)`` draws a scenario uniformly from ``scenarios`` (a suite, or a CSV path), or when
 ``scenarios`` is None the next fresh one from :func:`neurofuzzy.world.scenarios.generate_cluttered` (2–6 discs;
@@ -68,6 +71,7 @@ import numpy as np
 import torch
 
 from neurofuzzy.extras import require
+from neurofuzzy.world.kinematics import integrate, wrap_float
 from neurofuzzy.world.navigation import (
     DEFAULT_CONFIG,
     RobotConfig,
@@ -79,7 +83,7 @@ from neurofuzzy.world.navigation import (
 )
 from neurofuzzy.world.scenarios import Scenarios, generate_cluttered, load_scenarios
 from neurofuzzy.world.scene import Scene
-from neurofuzzy.world.simulator import integrate
+from neurofuzzy.world.simulator import Outcome
 
 gym = require("gymnasium", "envs", "the Gymnasium environment")
 spaces = require("gymnasium.spaces", "envs", "the Gymnasium environment")
@@ -89,11 +93,11 @@ THETA_REP_LIMIT = 135.0  # deg, the output universe
 GENERATED_BATCH = 256
 GOAL_REWARD = 10.0
 COLLISION_REWARD = -100.0
-OUTCOMES = ("running", "goal", "collision", "timeout")
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+def outcome_name(outcome: int) -> str:
+    """``info["outcome"]``: the :class:`Outcome`'s name in lower case ("running", "goal", ...)."""
+    return Outcome(outcome).name.lower()
 
 
 def _suite(scenarios: Scenarios | str | os.PathLike | None) -> Scenarios | None:
@@ -185,7 +189,7 @@ class ObstacleAvoidanceEnv(gym.Env):
         for ox, oy, r in self.obstacles:
             dx, dy = ox - self.x, oy - self.y
             d = math.hypot(dx, dy) - r
-            t = -math.degrees(_wrap(math.atan2(dy, dx) - self.theta))
+            t = -math.degrees(wrap_float(math.atan2(dy, dx) - self.theta))
             clearance = min(clearance, d)
             if d < near_d:
                 near_d, near_t = d, t
@@ -206,14 +210,14 @@ class ObstacleAvoidanceEnv(gym.Env):
         self._d_goal = d_goal
         return np.array(
             [theta_obs if seen else 0.0, max(d_obs, D_OBS_LOW) if seen else self.config.sensor_range,
-             1.0 if seen else 0.0, math.degrees(_wrap(att - self.theta)), min(d_goal, D_GOAL_HIGH)],
+             1.0 if seen else 0.0, math.degrees(wrap_float(att - self.theta)), min(d_goal, D_GOAL_HIGH)],
             dtype=np.float32,
         )  # fmt: skip
 
     def _info(self) -> dict[str, Any]:
         c = self.config
         return {
-            "outcome": OUTCOMES[self.outcome],
+            "outcome": outcome_name(self.outcome),
             "steps": self.steps,
             "path_length": self.steps * c.speed * c.dt,
             "min_clearance": self.min_clearance,
@@ -226,11 +230,11 @@ class ObstacleAvoidanceEnv(gym.Env):
         clearance = self._clearance - c.robot_radius
         self.min_clearance = min(self.min_clearance, clearance)
         if clearance < 0:
-            self.outcome = 2
+            self.outcome = Outcome.COLLISION
         elif self._d_goal <= c.goal_tolerance:
-            self.outcome = 1
+            self.outcome = Outcome.GOAL
         elif self.steps >= c.max_steps:
-            self.outcome = 3
+            self.outcome = Outcome.TIMEOUT
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -247,8 +251,8 @@ class ObstacleAvoidanceEnv(gym.Env):
                 self._generated = _scenario_table(batch)[::-1]
             row = self._generated.pop()
         self.scenario_id, (self.x, self.y, self.theta), self.goal, self.obstacles = row
-        self.theta = _wrap(self.theta)
-        self.steps, self.outcome, self.min_clearance = 0, 0, math.inf
+        self.theta = wrap_float(self.theta)
+        self.steps, self.outcome, self.min_clearance = 0, Outcome.RUNNING, math.inf
         self.path = [(self.x, self.y)]
         obs = self._observe()
         self._check()
@@ -257,42 +261,36 @@ class ObstacleAvoidanceEnv(gym.Env):
     def step(self, action):
         if not hasattr(self, "outcome"):
             raise RuntimeError("step() before reset(): call reset() to start an episode")
-        if self.outcome != 0:
+        if self.outcome != Outcome.RUNNING:
             raise RuntimeError("step() after the episode ended: call reset()")
         c = self.config
         a = float(_actions(action, None, self.action_type)[0])
         if self.action_type == "theta_rep":
             theta_rep = min(max(a, -THETA_REP_LIMIT), THETA_REP_LIMIT) if self._seen else 0.0
-            theta_or = _wrap(self._theta_att - math.radians(theta_rep))
-            phi = c.k_phi * _wrap(theta_or - self.theta)
+            theta_or = wrap_float(self._theta_att - math.radians(theta_rep))
+            phi = c.k_phi * wrap_float(theta_or - self.theta)
         else:
             phi = a
         phi = min(max(phi, -c.phi_max), c.phi_max)
-        step = c.speed * c.dt
-        turn = step * math.tan(phi) / c.wheelbase
-        half = 0.5 * turn
-        chord = step * (math.sin(half) / half if half != 0.0 else 1.0)
-        self.x += chord * math.cos(self.theta + half)
-        self.y += chord * math.sin(self.theta + half)
-        self.theta = _wrap(self.theta + turn)
+        self.x, self.y, self.theta = integrate(self.x, self.y, self.theta, phi, c)
         self.steps += 1
         before = self._d_goal
         obs = self._observe()
         self._check()
         self.path.append((self.x, self.y))
         reward = before - self._d_goal
-        if self.outcome == 1:
+        if self.outcome == Outcome.GOAL:
             reward += GOAL_REWARD
-        elif self.outcome == 2:
+        elif self.outcome == Outcome.COLLISION:
             reward += COLLISION_REWARD
-        terminated = self.outcome in (1, 2)
-        truncated = self.outcome == 3
+        terminated = self.outcome in (Outcome.GOAL, Outcome.COLLISION)
+        truncated = self.outcome == Outcome.TIMEOUT
         return obs, float(reward), terminated, truncated, self._info()
 
     def render(self):
         if self.render_mode != "rgb_array":
             return None
-        from neurofuzzy.envs.rendering import rasterise  # numpy only; world/ draws nothing itself
+        from neurofuzzy.envs.rendering import rasterise  # numpy only
 
         return rasterise(self.obstacles, (self.x, self.y, self.theta), self.goal, self.path)
 
@@ -438,10 +436,10 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
         obs, last = self._observe(scene)
         infos: dict[str, Any] = {}
         if bool(done.any()):
-            outcome = torch.where(collision, 2, torch.where(goal, 1, 3))
+            outcome = torch.where(collision, Outcome.COLLISION, torch.where(goal, Outcome.GOAL, Outcome.TIMEOUT))
             infos["final_obs"] = obs.copy()
             infos["final_info"] = {
-                "outcome": np.array([OUTCOMES[int(o)] for o in outcome]),
+                "outcome": np.array([outcome_name(int(o)) for o in outcome]),
                 "steps": self.steps.numpy().copy(),
                 "min_clearance": self.min_clearance.numpy().copy(),
             }
