@@ -38,6 +38,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,7 +47,7 @@ import torch
 from neurofuzzy.atomic import write_text_atomic
 from neurofuzzy.fuzzy.controller_file import paper_controller
 from neurofuzzy.learn.hybrid import fit_layer
-from neurofuzzy.learn.training import TrainConfig, Trainer, TrainingData, least_squares_singletons
+from neurofuzzy.learn.training import FitOptions, TrainConfig, Trainer, TrainingData
 from neurofuzzy.world.drives import load_demonstrations
 from neurofuzzy.world.expert import ScriptedExpert
 
@@ -92,15 +93,10 @@ def make_task(seed: int = 0, demos: str = "data/demos") -> Task:
     return Task(x[:t], y[:t], x[t:], y[t:], clean[t:])
 
 
-class LeastSquaresAfterStep(Trainer):
+def least_squares_after_step(layer, config: TrainConfig, callbacks=()) -> Trainer:
     """The proposed hybrid epoch: training.py's (least squares, premise step), then least squares again, so the
-    layer evaluated and kept has the best singletons for its premise."""
-
-    def train_epoch(self, data: TrainingData) -> dict[str, float]:
-        norms = super().train_epoch(data)
-        with torch.no_grad():
-            self.layer.singletons.copy_(least_squares_singletons(self.layer, data, self.config.ridge))
-        return norms
+    layer evaluated and kept has the best singletons for its premise (the estimator's FitOptions)."""
+    return Trainer(layer, config, callbacks, options=FitOptions(solve_before_evaluation=True))
 
 
 @dataclass(frozen=True)
@@ -109,7 +105,7 @@ class Method:
     config: TrainConfig | None  # None: the estimator's fit_layer
     premise_lrs: tuple[float, float] | None = None  # (centres, widths) for a plain-SGD hybrid
     fit_layer_lr: float = 0.1
-    trainer: type[Trainer] = Trainer
+    trainer: Callable[..., Trainer] = Trainer
 
 
 def rmse(layer, x, y) -> float:
@@ -168,7 +164,7 @@ def methods(hybrid_lr: float, proposal_lr: float, autograd_lr: float) -> list[Me
         Method(
             f"hybrid + LS after the step (proposal), Adam lr {proposal_lr:g}",
             full_batch(method="hybrid", lr=proposal_lr),
-            trainer=LeastSquaresAfterStep,
+            trainer=least_squares_after_step,
         ),  # fmt: skip
         Method(f"fit_layer hybrid (estimator loop), Adam lr {proposal_lr:g}", None, fit_layer_lr=proposal_lr),
         Method("autograd Adam lr 0.1 (train.py default)", full_batch(method="autograd")),
@@ -190,7 +186,7 @@ def tune(task: Task, epochs: list[int], lrs: list[float]) -> tuple[dict[str, flo
     ]
     candidates = {
         "hybrid": lambda lr: Method("", full_batch(method="hybrid", lr=lr)),
-        "proposal": lambda lr: Method("", full_batch(method="hybrid", lr=lr), trainer=LeastSquaresAfterStep),
+        "proposal": lambda lr: Method("", full_batch(method="hybrid", lr=lr), trainer=least_squares_after_step),
         "autograd": lambda lr: Method("", full_batch(method="autograd", lr=lr)),
     }
     scores: dict[str, dict[float, float]] = {k: {} for k in candidates}

@@ -35,10 +35,12 @@ def test_both_gradient_sources_fill_the_same_grads(weights):
     assert grads["manual"][1] == pytest.approx(grads["autograd"][1], rel=1e-12)
 
 
-def test_manual_method_is_eq_14_to_16():
+@pytest.mark.parametrize("full_batch", ["one batch of every sample", "batch_size 0"])
+def test_manual_method_is_eq_14_to_16(full_batch):
     """One full-batch epoch of the trainer (SGD, one group per Gamma) equals one step of eq. 14-16."""
     d = data()
-    cfg = TrainConfig(method="manual", epochs=1, batch_size=len(d), gamma_a=0.3, gamma_b=0.1, gamma_c=1.5)
+    batch_size = 0 if full_batch == "batch_size 0" else len(d)
+    cfg = TrainConfig(method="manual", epochs=1, batch_size=batch_size, gamma_a=0.3, gamma_b=0.1, gamma_c=1.5)
     trainer = Trainer(paper_controller(dtype=torch.float64), cfg)
     trainer.train_epoch(d)
     reference = paper_controller(dtype=torch.float64)
@@ -90,6 +92,15 @@ def test_early_stopping_after_patience():
     state = trainer.fit(train, val)
     assert state.stopped_early
     assert state.epoch == state.best_epoch + 3
+
+
+def test_patience_0_never_stops_early():
+    train = data(400, 1)
+    val = TrainingData(train.inputs, -train.targets)
+    trainer = Trainer(paper_controller(dtype=torch.float64),
+                      TrainConfig(method="autograd", epochs=8, patience=0, lr=2.0))  # fmt: skip
+    state = trainer.fit(train, val)
+    assert state.epoch == 8 and not state.stopped_early
 
 
 @pytest.mark.parametrize(
