@@ -35,11 +35,11 @@ def test_both_gradient_sources_fill_the_same_grads(weights):
     assert grads["manual"][1] == pytest.approx(grads["autograd"][1], rel=1e-12)
 
 
-@pytest.mark.parametrize("full_batch", ["one batch of every sample", "batch_size 0"])
-def test_manual_method_is_eq_14_to_16(full_batch):
-    """One full-batch epoch of the trainer (SGD, one group per Gamma) equals one step of eq. 14-16."""
+@pytest.mark.parametrize("batch_size", [600, 10**6])
+def test_manual_method_is_eq_14_to_16(batch_size):
+    """One full-batch epoch of the trainer (SGD, one group per Gamma) equals one step of eq. 14-16: a batch of
+    every sample or more (the estimator's)."""
     d = data()
-    batch_size = 0 if full_batch == "batch_size 0" else len(d)
     cfg = TrainConfig(method="manual", epochs=1, batch_size=batch_size, gamma_a=0.3, gamma_b=0.1, gamma_c=1.5)
     trainer = Trainer(paper_controller(dtype=torch.float64), cfg)
     trainer.train_epoch(d)

@@ -8,8 +8,8 @@ name, or ``"jang"``: Jang's steepest descent of fixed length k (:class:`neurofuz
 with k adapted by his two heuristic rules. ``method="manual"`` and ``"autograd"`` step every parameter with the
 optimiser, the gradient coming from eq. 17 or from ``loss.backward()``.
 
-All of it is :class:`neurofuzzy.learn.training.Trainer` (the loop of ``train.py``) with ``batch_size`` 0 (the full
-batch as one batch) and the estimator's :class:`~neurofuzzy.learn.training.FitOptions`.
+All of it is :class:`neurofuzzy.learn.training.Trainer` (the loop of ``train.py``) with one batch of every row (the full
+batch) and the estimator's :class:`~neurofuzzy.learn.training.FitOptions`.
 """
 
 from __future__ import annotations
@@ -86,7 +86,7 @@ def fit_layer(
     """
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    config = TrainConfig(method=method, epochs=max(epochs, 1), batch_size=0, lr=lr, optimizer=optimizer,
+    config = TrainConfig(method=method, epochs=max(epochs, 1), batch_size=max(len(x), 1), lr=lr, optimizer=optimizer,
                          step_adaptation=step_adaptation, patience=patience or 0, ridge=ridge)  # fmt: skip
     has_val = x_val is not None and len(x_val) > 0
     options = FitOptions(manual_optimizer=True, prior=prior, solve_before_evaluation=True, initial_evaluation=True,

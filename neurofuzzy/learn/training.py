@@ -85,8 +85,7 @@ class TrainConfig:
     )  # fmt: skip
     epochs: int = setting(15, "epochs per fit (per aggregation round), before early stopping", "epochs",
                           minimum=1, on_resume="extend")  # fmt: skip
-    batch_size: int = setting(1024, "samples per mini-batch (0: every sample in one batch, not shuffled)",
-                              "samples", minimum=0)  # fmt: skip
+    batch_size: int = setting(1024, "samples per mini-batch", "samples", minimum=1)
     # lr 0.5 gave the same validation SPL but drove 6 of the 21 d_obs widths to the floor
     lr: float = setting(0.1, "learning rate of the optimiser (autograd: every parameter; hybrid: centres and "
                         "widths; parameters in deg and units)", "1", exclusive_minimum=0,
@@ -98,7 +97,8 @@ class TrainConfig:
     gamma_b: float = setting(0.02, "eq. 15 rate Gamma_b, widths", "1", minimum=0, **_uses("manual"))
     gamma_c: float = setting(0.5, "eq. 16 rate Gamma_c, singletons", "1", minimum=0, **_uses("manual"))
     step_adaptation: bool = setting(False, "Jang's step-size rule: x1.1 after 4 decreases of the training loss "
-                                    "in a row, x0.9 after 2 up-down oscillations", **_uses("manual", "hybrid"))
+                                    "in a row, x0.9 after 2 up-down oscillations",
+                                    **_uses("manual", "hybrid"))  # fmt: skip
     patience: int = setting(4, "early stopping: epochs without a better validation loss (0: never)", "epochs",
                             minimum=0)  # fmt: skip
     ridge: float = setting(1e-6, "hybrid least squares: pull towards the current singletons, relative to the "
@@ -316,8 +316,9 @@ class Trainer:
         return values[:n]
 
     def train_epoch(self, data: TrainingData) -> dict[str, float]:
-        """One pass over ``data``: shuffled mini-batches, or (``batch_size`` 0) the whole data as one batch, after
-        the hybrid's least-squares solve; returns per-group gradient norms (RMS over batches).
+        """One pass over ``data``: shuffled mini-batches, or (``batch_size`` >= the samples) the whole data as one
+        batch in its order, after the hybrid's least-squares solve; returns per-group gradient norms (RMS over
+        batches).
 
         Raises:
             NumericalError: a batch's loss, a gradient or a parameter after a step is not finite.
@@ -326,7 +327,7 @@ class Trainer:
         params = list(self.params.values())
         if self._least_squares and not self._fresh:
             self.solve_consequents(data)
-        if cfg.batch_size:
+        if cfg.batch_size < len(data):
             generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.state.global_epoch)
             order = torch.randperm(len(data), generator=generator).to(data.inputs.device)
             batches = (data.subset(order[s : s + cfg.batch_size]) for s in range(0, len(data), cfg.batch_size))
