@@ -95,9 +95,10 @@ GOAL_REWARD = 10.0
 COLLISION_REWARD = -100.0
 
 
-def outcome_name(outcome: int) -> str:
-    """``info["outcome"]``: the :class:`Outcome`'s name in lower case ("running", "goal", ...)."""
-    return Outcome(outcome).name.lower()
+#: ``info["outcome"]``: each :class:`Outcome`'s name in lower case, indexed by its value ("running", "goal", ...).
+OUTCOME_NAMES = tuple(o.name.lower() for o in sorted(Outcome))
+# The members as module names: the one-robot step compares them every step, and an enum attribute costs more.
+RUNNING, GOAL, COLLISION, TIMEOUT = Outcome.RUNNING, Outcome.GOAL, Outcome.COLLISION, Outcome.TIMEOUT
 
 
 def _suite(scenarios: Scenarios | str | os.PathLike | None) -> Scenarios | None:
@@ -217,7 +218,7 @@ class ObstacleAvoidanceEnv(gym.Env):
     def _info(self) -> dict[str, Any]:
         c = self.config
         return {
-            "outcome": outcome_name(self.outcome),
+            "outcome": OUTCOME_NAMES[self.outcome],
             "steps": self.steps,
             "path_length": self.steps * c.speed * c.dt,
             "min_clearance": self.min_clearance,
@@ -230,11 +231,11 @@ class ObstacleAvoidanceEnv(gym.Env):
         clearance = self._clearance - c.robot_radius
         self.min_clearance = min(self.min_clearance, clearance)
         if clearance < 0:
-            self.outcome = Outcome.COLLISION
+            self.outcome = COLLISION
         elif self._d_goal <= c.goal_tolerance:
-            self.outcome = Outcome.GOAL
+            self.outcome = GOAL
         elif self.steps >= c.max_steps:
-            self.outcome = Outcome.TIMEOUT
+            self.outcome = TIMEOUT
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
@@ -252,7 +253,7 @@ class ObstacleAvoidanceEnv(gym.Env):
             row = self._generated.pop()
         self.scenario_id, (self.x, self.y, self.theta), self.goal, self.obstacles = row
         self.theta = wrap_float(self.theta)
-        self.steps, self.outcome, self.min_clearance = 0, Outcome.RUNNING, math.inf
+        self.steps, self.outcome, self.min_clearance = 0, RUNNING, math.inf
         self.path = [(self.x, self.y)]
         obs = self._observe()
         self._check()
@@ -261,7 +262,7 @@ class ObstacleAvoidanceEnv(gym.Env):
     def step(self, action):
         if not hasattr(self, "outcome"):
             raise RuntimeError("step() before reset(): call reset() to start an episode")
-        if self.outcome != Outcome.RUNNING:
+        if self.outcome != RUNNING:
             raise RuntimeError("step() after the episode ended: call reset()")
         c = self.config
         a = float(_actions(action, None, self.action_type)[0])
@@ -279,12 +280,12 @@ class ObstacleAvoidanceEnv(gym.Env):
         self._check()
         self.path.append((self.x, self.y))
         reward = before - self._d_goal
-        if self.outcome == Outcome.GOAL:
+        if self.outcome == GOAL:
             reward += GOAL_REWARD
-        elif self.outcome == Outcome.COLLISION:
+        elif self.outcome == COLLISION:
             reward += COLLISION_REWARD
-        terminated = self.outcome in (Outcome.GOAL, Outcome.COLLISION)
-        truncated = self.outcome == Outcome.TIMEOUT
+        terminated = self.outcome in (GOAL, COLLISION)
+        truncated = self.outcome == TIMEOUT
         return obs, float(reward), terminated, truncated, self._info()
 
     def render(self):
@@ -439,7 +440,7 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
             outcome = torch.where(collision, Outcome.COLLISION, torch.where(goal, Outcome.GOAL, Outcome.TIMEOUT))
             infos["final_obs"] = obs.copy()
             infos["final_info"] = {
-                "outcome": np.array([outcome_name(int(o)) for o in outcome]),
+                "outcome": np.array([OUTCOME_NAMES[int(o)] for o in outcome]),
                 "steps": self.steps.numpy().copy(),
                 "min_clearance": self.min_clearance.numpy().copy(),
             }

@@ -1,7 +1,7 @@
 """The robot's kinematics (eq. 1 integrated exactly over one step), written once for the batched simulator's
 tensors and for the one-robot environment's plain floats.
 
-The formula is generic over its arithmetic (:class:`_Ops`): ``torch`` functions on ``(R,)`` tensors for
+The formula is generic over its arithmetic (``_FLOAT`` / ``_TENSOR``): ``torch`` functions on ``(R,)`` tensors for
 :mod:`neurofuzzy.world.simulator`, ``math`` functions on floats for :mod:`neurofuzzy.envs.environment`, whose step
 must cost microseconds (a one-element tensor costs tens of them). tests/test_kinematics.py checks that the two
 agree on random states.
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import NamedTuple, TypeVar
+from typing import TypeVar
 
 import torch
 
@@ -29,16 +29,10 @@ def wrap_float(angle: float) -> float:
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
-class _Ops(NamedTuple):
-    tan: Callable
-    cos: Callable
-    sin: Callable
-    sinc: Callable  # sin(u) / u, 1 at 0
-    wrap: Callable
-
-
-_FLOAT = _Ops(math.tan, math.cos, math.sin, _sinc_float, wrap_float)
-_TENSOR = _Ops(torch.tan, torch.cos, torch.sin, lambda u: torch.sinc(u / math.pi), wrap_angle)  # sin(pi u)/(pi u)
+#: (tan, cos, sin, sinc, wrap) for each arithmetic; sinc(u) = sin(u) / u, 1 at 0. A plain tuple: unpacking it
+#: costs less than a named tuple's attribute lookups on the float path.
+_FLOAT: tuple[Callable, ...] = (math.tan, math.cos, math.sin, _sinc_float, wrap_float)
+_TENSOR: tuple[Callable, ...] = (torch.tan, torch.cos, torch.sin, lambda u: torch.sinc(u / math.pi), wrap_angle)
 
 
 def integrate(x: Number, y: Number, theta: Number, phi: Number, config: RobotConfig) -> tuple[Number, Number, Number]:
@@ -49,10 +43,10 @@ def integrate(x: Number, y: Number, theta: Number, phi: Number, config: RobotCon
     ``v dt tan(phi) / L``: the chord of that arc from the pose, at the mean heading; theta' is wrapped into
     [-pi, pi).
     """
-    op = _TENSOR if isinstance(x, torch.Tensor) else _FLOAT
+    tan, cos, sin, sinc, wrap = _TENSOR if isinstance(x, torch.Tensor) else _FLOAT
     step = config.speed * config.dt  # arc length, units
-    turn = step * op.tan(phi) / config.wheelbase  # omega * dt, rad
+    turn = step * tan(phi) / config.wheelbase  # omega * dt, rad
     half = 0.5 * turn
-    chord = step * op.sinc(half)
+    chord = step * sinc(half)
     mid = theta + half
-    return x + chord * op.cos(mid), y + chord * op.sin(mid), op.wrap(theta + turn)
+    return x + chord * cos(mid), y + chord * sin(mid), wrap(theta + turn)
