@@ -140,3 +140,16 @@ def test_bad_options_exit_2_naming_the_option_and_write_nothing(tmp_path, args, 
     assert message in proc.stderr and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_rooms_adds_the_rooms_suites_to_aggregation_tuning_and_validation():
+    from neurofuzzy.learn.config import RunConfig
+
+    plain, rooms = RunConfig(), RunConfig(rooms=True)
+    for name in ("aggregation", "validation", "tune"):
+        assert plain.suites(name) == getattr(plain, name).scenarios
+        assert "rooms" not in plain.suites(name)
+    assert rooms.suites("aggregation").endswith(",shipped:scenarios/rooms-train.csv")
+    assert rooms.suites("tune").endswith(",shipped:scenarios/rooms-train.csv")
+    assert rooms.suites("validation").endswith(",shipped:scenarios/rooms-validation.csv")
+    assert "rooms-test" not in ",".join(rooms.suites(n) for n in ("aggregation", "validation", "tune"))

@@ -145,6 +145,9 @@ class RunConfig:
     threads: int = setting(0, "torch CPU threads (0: torch's default); the rounding, hence the result bits, "
                            "depends on it", minimum=0, on_resume="apply")  # fmt: skip
     tensorboard: bool = setting(True, "write TensorBoard event files into OUT/tensorboard", on_resume="apply")
+    rooms: bool = setting(False, "also the shipped rooms-and-corridors suites (walls, polygons; docs/planning.md): "
+                          "rooms-train in aggregation and tuning, rooms-validation in validation",
+                          flag="--rooms")  # fmt: skip
     controller: ControllerConfig = section(ControllerConfig, "the controller trained")
     data: DataConfig = section(DataConfig, "the demonstrations")
     train: TrainConfig = section(TrainConfig, "one fit (per aggregation round)")
@@ -158,6 +161,15 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         check_fields(self)
+
+    def suites(self, name: str) -> str:
+        """The comma-separated suites of ``name`` (``aggregation``, ``validation``, ``tune``), with the rooms
+        suites added under ``--rooms``."""
+        value = getattr(self, name).scenarios
+        if not self.rooms:
+            return value
+        extra = f"{SHIPPED}scenarios/rooms-{'validation' if name == 'validation' else 'train'}.csv"
+        return f"{value},{extra}" if value.strip() else extra
 
     @property
     def torch_dtype(self) -> torch.dtype:

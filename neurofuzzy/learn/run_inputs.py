@@ -61,8 +61,8 @@ def _paths(value: str) -> list[Path]:
 
 def input_paths(cfg: RunConfig) -> dict[str, list[Path]]:
     """Every file or folder the run reads, by option (for :func:`refuse_inputs_among_outputs`)."""
-    names = {"data.demos": cfg.data.demos, "aggregation.scenarios": cfg.aggregation.scenarios,
-             "validation.scenarios": cfg.validation.scenarios, "tune.scenarios": cfg.tune.scenarios}  # fmt: skip
+    names = {"data.demos": cfg.data.demos, "aggregation.scenarios": cfg.suites("aggregation"),
+             "validation.scenarios": cfg.suites("validation"), "tune.scenarios": cfg.suites("tune")}  # fmt: skip
     found = {}
     for path, value in names.items():
         with contextlib.suppress(OSError):  # a shipped name that does not exist is reported when it is read
@@ -94,15 +94,15 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
     except ValueError as e:
         raise NoLearnableDataError(f"{cfg.data.demos}: {e}") from None
     _learnable(data.summary, cfg, split)
-    aggregation = Scenarios.concat([split.train.scenarios(), load_suites(_paths(cfg.aggregation.scenarios))])
+    aggregation = Scenarios.concat([split.train.scenarios(), load_suites(_paths(cfg.suites("aggregation")))])
     return RunInputs(
         data_summary=data.summary,
         split=split,
         train_demos=_training_data(split.train, cfg),
         val_demos=_training_data(split.validation, cfg),
         aggregation_scenarios=aggregation.to(device=device, dtype=dtype),
-        validation_scenarios=load_suites(_paths(cfg.validation.scenarios)).to(device=device, dtype=dtype),
+        validation_scenarios=load_suites(_paths(cfg.suites("validation"))).to(device=device, dtype=dtype),
         start=_start_controller(cfg, dtype, device),
-        tuning_scenarios=load_suites(_paths(cfg.tune.scenarios)).to(device=device)
+        tuning_scenarios=load_suites(_paths(cfg.suites("tune"))).to(device=device)
         if cfg.tune.method != "none" or cfg.safety.tuning else None,
     )  # fmt: skip

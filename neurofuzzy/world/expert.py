@@ -207,7 +207,19 @@ class ScriptedExpert:
 
     def heading_for(self, state: RobotState) -> torch.Tensor:
         """theta_des ``(R,)`` for a simulator :class:`~neurofuzzy.world.simulator.RobotState` (any number of
-        obstacles; the plan of a cluttered suite is built once and reused while the obstacles are the same)."""
+        obstacles; the plan of a cluttered suite is built once and reused while the obstacles are the same).
+        Robots among walls or polygons follow the visibility-graph plan round the body's covering disc
+        (:func:`neurofuzzy.world.shape_adapter.scripted_heading`); the others the disc code below."""
+        if state.world is not None and state.world.has_segments:
+            from neurofuzzy.world.shape_adapter import scripted_heading
+
+            rows, shaped = scripted_heading(self.config, self.margin, self.recovery_gain, state)
+            if rows.numel() == state.x.shape[0]:
+                return shaped
+            return self._disc_heading(state).index_put((rows,), shaped)
+        return self._disc_heading(state)
+
+    def _disc_heading(self, state: RobotState) -> torch.Tensor:
         if not state.single:
             return self.scene_heading(state, self._cached_graph(state))
         return self.desired_heading(
@@ -278,7 +290,8 @@ def label_trajectory(
 
     ``trajectory`` is the ``(T+1, R)`` record of :func:`neurofuzzy.world.simulator.simulate` on ``scenarios``
     (``record=True``), whatever drove it; ``stride`` keeps only every ``stride``-th step (neighbouring steps
-    are nearly the same state). Samples are ordered by step, then scenario; only they are labelled.
+    are nearly the same state). Samples are ordered by step, then scenario; only they are labelled. States in
+    a scenario with walls or polygons get the visibility-graph expert's label (docs/planning.md).
     """
     tr, s = trajectory, scenarios
     steps = torch.arange(tr.x.shape[0], device=tr.x.device).unsqueeze(1)  # (T+1, 1)
@@ -297,6 +310,12 @@ def label_trajectory(
         )  # fmt: skip
         many = mask.sum(-1)[scenario] > 1
         labels = torch.where(many, expert.scene_label(scene, graph, scenario), labels)
+    if s.shapes is not None:  # among walls or polygons: the visibility-graph expert's label
+        from neurofuzzy.world.shape_adapter import scripted_labels
+
+        pick, shaped = scripted_labels(expert.config, expert.margin, expert.recovery_gain, s, tr.x[step, scenario],
+                                       tr.y[step, scenario], tr.theta[step, scenario], scenario)  # fmt: skip
+        labels = labels.index_put((pick.nonzero().flatten(),), shaped)
     inputs = torch.stack([tr.theta_obs[step, scenario], tr.d_obs[step, scenario]], dim=-1)  # (S, 2)
     return Labels(inputs, labels.unsqueeze(-1), scenario, step)
 

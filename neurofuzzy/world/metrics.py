@@ -20,8 +20,9 @@ key                  unit   meaning
 The obstacle radius used for L_opt is ``obstacle_r + config.robot_radius`` (the footprint's configuration-space
 obstacle), capped so that it never covers the start or the goal. Among several obstacles L_opt is the shortest
 path in their tangent graph (:mod:`neurofuzzy.world.tangent_graph`); a scenario with one obstacle keeps the
-tangent–arc–tangent formula, bit for bit. Shapes (polygons, walls) are not yet planned around: L_opt there is
-the discs' (planning among shapes is issue 20's visibility-graph item).
+tangent–arc–tangent formula, bit for bit. A scenario with walls or polygons gets the visibility graph's L_opt
+among every obstacle inflated by ``config.robot_radius`` (:func:`neurofuzzy.world.shape_adapter.
+shape_optimal_lengths`; docs/planning.md).
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def optimal_lengths(scenarios: Scenarios, config: RobotConfig = DEFAULT_CONFIG) 
     radius = torch.minimum(first_r + config.robot_radius, torch.minimum(d_s, d_g))
     one = shortest_path_length(start, goal, centre, radius)
     if s.max_obstacles == 1:
-        return one
+        return _among_shapes(s, one, config)
     obs, mask = s.padded_obstacles()  # (R, K, 3), (R, K)
     c = obs[..., :2]
     reach = torch.minimum(
@@ -70,7 +71,19 @@ def optimal_lengths(scenarios: Scenarios, config: RobotConfig = DEFAULT_CONFIG) 
     )
     discs = torch.cat([c, torch.minimum(obs[..., 2:] + config.robot_radius, reach[..., None])], dim=-1)
     many = TangentGraph(goal, discs, mask).plan(start).length
-    return torch.where(mask.sum(-1) == 1, one, many)
+    return _among_shapes(s, torch.where(mask.sum(-1) == 1, one, many), config)
+
+
+def _among_shapes(s: Scenarios, lengths: torch.Tensor, config: RobotConfig) -> torch.Tensor:
+    """``lengths`` with the scenarios that hold walls or polygons replaced by the visibility graph's L_opt."""
+    if s.shapes is None:
+        return lengths
+    from neurofuzzy.world.shape_adapter import shape_optimal_lengths, shaped_rows
+
+    rows = shaped_rows(s).nonzero().flatten()
+    if not rows.numel():
+        return lengths
+    return lengths.index_put((rows,), shape_optimal_lengths(s.select(rows), config.robot_radius).to(lengths))
 
 
 def _float(t: torch.Tensor) -> float | None:
