@@ -129,3 +129,33 @@ def test_the_simulator_drives_with_the_scan():
     assert float(scan.path_length[0]) == pytest.approx(float(geo.path_length[0]), rel=0.02)
     seen = scan.trajectory.seen[:, 0]
     assert bool(seen.any()) and bool(torch.isinf(scan.trajectory.d_obs[~seen, 0]).all())
+
+
+def test_noisy_few_beams_follow_the_whole_noisy_scan():
+    """The noisy fast path (one window of beams round the nearest point, the second primitive only where it
+    can matter) against the dense reference, every beam cast with its own noise and dropout: the same share
+    seen, the same bias and spread of d_obs about the noiseless value, theta_obs as close to the noiseless one."""
+    from neurofuzzy.world.obstacles import clearance
+    from neurofuzzy.world.scenarios import SCENARIO_DIR
+
+    s = load_scenarios(SCENARIO_DIR / "rooms-test.csv")
+    s = s.select(torch.arange(1200) % len(s))
+    world = s.obstacles()
+    x, y, th = random_poses(s, 5)
+    keep = torch.nonzero(clearance(world, x, y) > 0.3).flatten()
+    world, x, y, th = world.select(keep), x[keep], y[keep], th[keep]
+    cfg = replace(SCAN, scan_noise_std=0.05, scan_dropout=0.02)
+    clean = perceive_by_scan(world, x, y, th, SCAN)
+    fast = perceive_by_scan(world, x, y, th, cfg, torch.Generator().manual_seed(1))
+    dense = perceive_scan(simulate_scan(world, x, y, th, cfg, torch.Generator().manual_seed(2)),
+                          cfg.field_of_view_deg, cfg.sensor_range)  # fmt: skip
+    assert int(clean.seen.sum()) > 1000
+    assert float((fast.seen != dense.seen).double().mean()) < 0.005
+    both = fast.seen & dense.seen & clean.seen
+    e_fast, e_dense = (fast.d_obs - clean.d_obs)[both], (dense.d_obs - clean.d_obs)[both]
+    assert abs(float(e_fast.mean() - e_dense.mean())) < 0.01  # the min over noisy beams is biased low alike
+    assert abs(float(e_fast.median() - e_dense.median())) < 0.01
+    assert float((e_fast.abs() > 0.3).double().mean()) < 0.01  # a dropped key beam at grazing incidence
+    t_fast = (fast.theta_obs - clean.theta_obs)[both].abs()
+    t_dense = (dense.theta_obs - clean.theta_obs)[both].abs()
+    assert float(t_fast.mean()) < float(t_dense.mean()) + 0.5 and float(t_fast.median()) <= float(t_dense.median())

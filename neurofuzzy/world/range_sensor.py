@@ -18,9 +18,13 @@ nearest primitives, are cast, each against its own primitive. Without noise and 
 primitive's range along the beams has one minimum, next to its nearest point, and where another primitive
 occludes it that one's own nearest beam is nearer still; where a further primitive's nearest point is nearer than
 the return found, every primitive's beams are cast. With noise or dropouts :data:`NOISY_WINDOW` more beams each
-side are cast, every beam once with its own noise (a beam farther off wins only if its noise exceeds its extra
-range: an approximation of the whole noisy scan). A sensor mounted away from the reference point casts every
-beam (exact, slower).
+side of the **nearest** primitive's nearest point are cast, each with its own noise and dropout (a beam farther
+off wins only if its noise exceeds its extra range: an approximation of the whole noisy scan); the second nearest
+primitive is cast too only where its nearest point is within :data:`REDO_SIGMAS` noise sigmas of the answer (its
+hits join the window's beams when its nearest point lies in the window, else both windows are merged into one
+scan), and where nothing was found both windows are. Checked against the whole noisy scan
+(tests/test_range_sensor.py: the same share seen, d_obs's bias and spread alike). A sensor mounted away from the
+reference point casts every beam (exact, slower).
 """
 
 from __future__ import annotations
@@ -38,6 +42,10 @@ from neurofuzzy.world.rays import disc_hits, nearest_in_wedge, ray_distances, se
 CANDIDATES = 2
 #: Beams cast on each side of the two next to a primitive's nearest point when the scan is noisy or drops beams.
 NOISY_WINDOW = 8
+#: Noisy scans: a second primitive is cast too where its nearest point is within this many noise sigmas.
+REDO_SIGMAS = 6.0
+#: Noisy scans: the fast path (the nearest primitive's window); False: the two nearest's windows as one scan.
+FAST_NOISY = True
 
 
 def scan_angles(config: RobotConfig) -> tuple[float, float]:
@@ -91,16 +99,24 @@ def _own_hits(world: Obstacles, k: torch.Tensor, sx: torch.Tensor, sy: torch.Ten
     kd = world.discs.shape[-2]
     r, j, w = angles.shape
     ox, oy = sx.repeat_interleave(j), sy.repeat_interleave(j)
-    flat = angles.reshape(r * j, w)
+    flat, kf = angles.reshape(r * j, w), k.reshape(r * j)
+    rows = torch.arange(r, device=k.device).repeat_interleave(j)
+    if not world.has_segments or not kd:  # one kind of primitive: no split
+        if kd:
+            disc = world.discs[rows, kf.clamp(max=kd - 1)].unsqueeze(1)  # (r j, 1, 3)
+            return disc_hits(disc, ox, oy, flat).squeeze(-1).view(r, j, w)
+        seg = world.segments[rows, kf.clamp(0, world.segments.shape[-2] - 1)].unsqueeze(1)
+        return segment_hits(seg, ox, oy, flat).squeeze(-1).view(r, j, w)
     out = torch.full_like(flat, torch.inf)
-    if kd:
-        kk = k.clamp(max=kd - 1).unsqueeze(-1)
-        disc = world.discs.gather(1, kk.expand(-1, -1, 3)).reshape(r * j, 1, 3)
-        out = torch.where((k < kd).reshape(-1, 1), disc_hits(disc, ox, oy, flat).squeeze(-1), out)
-    if world.has_segments:
-        kk = (k - kd).clamp(0, world.segments.shape[-2] - 1).unsqueeze(-1)
-        seg = world.segments.gather(1, kk.expand(-1, -1, 4)).reshape(r * j, 1, 4)
-        out = torch.where((k >= kd).reshape(-1, 1), segment_hits(seg, ox, oy, flat).squeeze(-1), out)
+    # Each entry cast against its own kind only: the discs' rows, then the segments'.
+    d = torch.nonzero(kf < kd).flatten()
+    if d.numel():
+        disc = world.discs[rows[d], kf[d]].unsqueeze(1)
+        out[d] = disc_hits(disc, ox[d], oy[d], flat[d]).squeeze(-1)
+    g = torch.nonzero(kf >= kd).flatten()
+    if g.numel():
+        seg = world.segments[rows[g], (kf[g] - kd).clamp(0, world.segments.shape[-2] - 1)].unsqueeze(1)
+        out[g] = segment_hits(seg, ox[g], oy[g], flat[g]).squeeze(-1)
     return out.view(r, j, w)
 
 
@@ -160,14 +176,13 @@ def perceive_by_scan(
         return ranges, beam, ok, idx
 
     j = min(CANDIDATES, n_prim)
-    ranges, beam, ok, idx = cast(j)
     if not noisy:
 
         def perceive(ranges: torch.Tensor, beam: torch.Tensor) -> Perception:
             ranges = torch.where(ranges <= config.scan_range, ranges, torch.nan).flatten(1)
             return perceive_returns(ranges, beam.flatten(1), config.field_of_view_deg, config.sensor_range, *mount)
 
-        p = perceive(ranges, beam)
+        p = perceive(*cast(j)[:2])
         if j < n_prim:
             # Exact: a primitive beyond the j nearest can only give a nearer return in view if its nearest point
             # is nearer than the one perceived; for those robots (few) every primitive's beams are cast.
@@ -176,17 +191,96 @@ def perceive_by_scan(
                 q = perceive(*cast(n_prim, redo)[:2])
                 p = Perception(*(t.index_copy(0, redo, u) for t, u in zip(p, q, strict=True)))
         return p
-    # One scan: a beam cast for two primitives is one beam (the nearer hit), with one noise draw and dropout.
-    flat_idx, flat_r = idx.flatten(1), torch.where(ok, ranges, torch.inf).flatten(1)  # (R, C)
-    order = flat_idx.masked_fill(~ok.flatten(1), b).argsort(dim=-1)
-    si, sr = flat_idx.gather(-1, order), flat_r.gather(-1, order)
-    first = torch.ones_like(si, dtype=torch.bool)
-    first[:, 1:] = si[:, 1:] != si[:, :-1]
-    group = first.long().cumsum(-1) - 1  # the slot of each beam's first occurrence
-    merged = torch.full_like(sr, torch.inf).scatter_reduce(-1, group, sr, reduce="amin")
-    merged = torch.where(first, merged.gather(-1, group), torch.nan)  # duplicates dropped
-    merged = _corrupt(merged, config, generator)
-    valid = first & ok.flatten(1).gather(-1, order) & torch.isfinite(merged) & (merged >= 0)
-    angles = angle_min + si.to(x.dtype) * inc
-    return perceive_returns(torch.where(valid, merged, torch.nan), angles, config.field_of_view_deg,
-                            config.sensor_range, *mount)  # fmt: skip
+
+    def windows(rows: torch.Tensor | None = None) -> Perception:
+        """The j nearest primitives' windows as one scan: a beam cast for two primitives is one beam (the
+        nearer hit), with one noise draw and dropout."""
+        ranges, beam, ok, idx = cast(j, rows)
+        flat_idx, flat_r = idx.flatten(1), torch.where(ok, ranges, torch.inf).flatten(1)  # (R, C)
+        order = flat_idx.masked_fill(~ok.flatten(1), b).argsort(dim=-1)
+        si, sr = flat_idx.gather(-1, order), flat_r.gather(-1, order)
+        first = torch.ones_like(si, dtype=torch.bool)
+        first[:, 1:] = si[:, 1:] != si[:, :-1]
+        group = first.long().cumsum(-1) - 1  # the slot of each beam's first occurrence
+        merged = torch.full_like(sr, torch.inf).scatter_reduce(-1, group, sr, reduce="amin")
+        merged = torch.where(first, merged.gather(-1, group), torch.nan)  # duplicates dropped
+        merged = _corrupt(merged, config, generator)
+        valid = first & ok.flatten(1).gather(-1, order) & torch.isfinite(merged) & (merged >= 0)
+        angles = angle_min + si.to(x.dtype) * inc
+        return perceive_returns(torch.where(valid, merged, torch.nan), angles, config.field_of_view_deg,
+                                config.sensor_range, *mount)  # fmt: skip
+
+    if not FAST_NOISY:
+        return windows()
+    # The nearest primitive's window, one noise draw and dropout per beam; the second primitive only where it
+    # can matter.
+    first, k1 = near.distance.min(dim=-1, keepdim=True)  # (R, 1): topk is slower for the two nearest
+    if j > 1:
+        rest = near.distance.scatter(-1, k1, torch.inf).min(dim=-1, keepdim=True)
+        dist, k = torch.cat([first, rest.values], dim=-1), torch.cat([k1, rest.indices], dim=-1)  # (R, 2)
+    else:
+        dist, k = first, k1
+    centre = torch.floor((near.bearing.gather(-1, k) + (mid - yaw) - angle_min) / inc).long()  # (R, j)
+    in_view = _beams_in_view(config, x)
+    reach = min(config.scan_range, config.sensor_range)
+
+    def window(rows: torch.Tensor | None, jj: int) -> Perception:
+        """The nearest primitive's window of beams, each cast against the jj nearest primitives (the nearer
+        hit), for every robot or for ``rows``."""
+        kk, cc, dd, wd, px, py, ph = k[:, :jj], centre, dist, world, x, y, st
+        if rows is not None:
+            kk, cc, dd, wd, px, py, ph = kk[rows], cc[rows], dd[rows], world.select(rows), x[rows], y[rows], st[rows]
+        idx = cc[:, :1] + offsets  # (R', W)
+        idx = torch.remainder(idx, b) if full else idx
+        ok = torch.isfinite(dd[:, :1]) & (idx >= 0) & (idx < b)
+        idx = idx.clamp(0, b - 1)
+        beam = angle_min + idx.to(x.dtype) * inc
+        r = _own_hits(wd, kk, px, py, ph[:, None, None] + beam[:, None, :].expand(-1, jj, -1)).min(dim=1).values
+        if config.scan_noise_std > 0:
+            r = r + config.scan_noise_std * torch.randn(r.shape, generator=generator, dtype=r.dtype, device=r.device)
+        # In view (the sensor at the reference point: a return's distance is its range, its bearing the beam's).
+        keep = in_view[idx] & ok & (r >= 0) & (r <= reach)
+        if config.scan_dropout > 0:
+            keep &= torch.rand(r.shape, generator=generator, dtype=r.dtype, device=r.device) >= config.scan_dropout
+        best, which = torch.where(keep, r, torch.inf).min(dim=-1, keepdim=True)  # (R', 1)
+        return perceive_returns(torch.where(torch.isfinite(best), best, torch.nan), beam.gather(-1, which),
+                                config.field_of_view_deg, config.sensor_range, *mount)  # fmt: skip
+
+    def replace_rows(p: Perception, rows: torch.Tensor, q: Perception) -> Perception:
+        return Perception(*(t.index_copy(0, rows, u) for t, u in zip(p, q, strict=True)))
+
+    p = window(None, 1)
+    if j > 1:
+        # The second primitive matters only where its nearest point is within REDO_SIGMAS noise of the answer:
+        # inside the window its hits join the window's beams; outside it both windows are cast as one scan.
+        second = dist[:, 1] < p.d_obs + REDO_SIGMAS * config.scan_noise_std
+        gap = centre[:, 1] - centre[:, 0]
+        gap = torch.remainder(gap + b // 2, b) - b // 2 if full else gap
+        inside = gap.abs() <= NOISY_WINDOW - 1
+        if (rows := torch.nonzero(second & inside).flatten()).numel():
+            p = replace_rows(p, rows, window(rows, 2))
+        if (rows := torch.nonzero(second & ~inside).flatten()).numel():
+            p = replace_rows(p, rows, windows(rows))
+    # Nothing found next to the nearest point (its beams out of view, or every one of them dropped): the windows.
+    if (rows := torch.nonzero(~p.seen & torch.isfinite(dist[:, 0])).flatten()).numel():
+        p = replace_rows(p, rows, windows(rows))
+    return p
+
+
+_VIEW: dict[tuple, torch.Tensor] = {}
+
+
+def _beams_in_view(config: RobotConfig, like: torch.Tensor) -> torch.Tensor:
+    """``(B,)`` bool: beam i of a sensor at the reference point lies in the controller's field of view (the
+    test of :func:`~neurofuzzy.world.laser_scan.perceive_returns`, applied to a return at range 1)."""
+    key = (config.scan_beams, config.scan_fov_deg, config.scan_mount_yaw_deg, config.field_of_view_deg,
+           like.dtype, str(like.device))  # fmt: skip
+    if key not in _VIEW:
+        angle_min, inc = scan_angles(config)
+        a = angle_min + torch.arange(config.scan_beams, dtype=like.dtype, device=like.device) * inc
+        # A beam on the view's edge counts (as where its return's rounding puts it inside, which whole scans do).
+        fov = config.field_of_view_deg * (1 + 1e-12) + 1e-9
+        ones = torch.ones_like(a)
+        _VIEW[key] = perceive_returns(ones[:, None], a[:, None], fov, math.inf, 0.0, 0.0,
+                                      math.radians(config.scan_mount_yaw_deg)).seen  # fmt: skip
+    return _VIEW[key]
