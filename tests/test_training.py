@@ -11,7 +11,7 @@ from neurofuzzy.learn.training import (
     Trainer,
     TrainingData,
     evaluate_loss,
-    least_squares_singletons,
+    least_squares_consequents,
 )
 from tests.test_equations import mapping_samples
 
@@ -35,10 +35,12 @@ def test_both_gradient_sources_fill_the_same_grads(weights):
     assert grads["manual"][1] == pytest.approx(grads["autograd"][1], rel=1e-12)
 
 
-def test_manual_method_is_eq_14_to_16():
-    """One full-batch epoch of the trainer (SGD, one group per Gamma) equals one step of eq. 14-16."""
+@pytest.mark.parametrize("batch_size", [600, 10**6])
+def test_manual_method_is_eq_14_to_16(batch_size):
+    """One full-batch epoch of the trainer (SGD, one group per Gamma) equals one step of eq. 14-16: a batch of
+    every sample or more (the estimator's)."""
     d = data()
-    cfg = TrainConfig(method="manual", epochs=1, batch_size=len(d), gamma_a=0.3, gamma_b=0.1, gamma_c=1.5)
+    cfg = TrainConfig(method="manual", epochs=1, batch_size=batch_size, gamma_a=0.3, gamma_b=0.1, gamma_c=1.5)
     trainer = Trainer(paper_controller(dtype=torch.float64), cfg)
     trainer.train_epoch(d)
     reference = paper_controller(dtype=torch.float64)
@@ -50,7 +52,7 @@ def test_manual_method_is_eq_14_to_16():
 def test_hybrid_least_squares_matches_numpy():
     d = data(weights=True)
     layer = paper_controller(dtype=torch.float64)
-    c = least_squares_singletons(layer, d, ridge=0.0)
+    c, _ = least_squares_consequents(layer, d.inputs, d.targets, d.weights, ridge=0.0)
     phi = layer.firing_strengths(d.inputs).detach().numpy()
     sw = np.sqrt(d.weights.numpy())[:, None]
     expected, *_ = np.linalg.lstsq(phi * sw, d.targets.numpy() * sw, rcond=None)
@@ -61,7 +63,7 @@ def test_hybrid_keeps_the_singletons_of_rules_no_sample_fires():
     layer = paper_controller(dtype=torch.float64)
     far_corner = TrainingData(torch.tensor([[-90.0, 0.0]] * 50, dtype=torch.float64),
                               torch.full((50, 1), 20.0, dtype=torch.float64))  # fmt: skip
-    c = least_squares_singletons(layer, far_corner)
+    c, _ = least_squares_consequents(layer, far_corner.inputs, far_corner.targets, None, TrainConfig.ridge)
     assert torch.isfinite(c).all()
     # rule r21 (LR, L) is far from (-90, 0): its singleton stays where it was.
     assert c[20].item() == pytest.approx(layer.singletons[20].item(), abs=1e-6)
@@ -92,6 +94,15 @@ def test_early_stopping_after_patience():
     assert state.epoch == state.best_epoch + 3
 
 
+def test_patience_0_never_stops_early():
+    train = data(400, 1)
+    val = TrainingData(train.inputs, -train.targets)
+    trainer = Trainer(paper_controller(dtype=torch.float64),
+                      TrainConfig(method="autograd", epochs=8, patience=0, lr=2.0))  # fmt: skip
+    state = trainer.fit(train, val)
+    assert state.epoch == 8 and not state.stopped_early
+
+
 @pytest.mark.parametrize(
     "losses, scale",
     [
@@ -104,7 +115,7 @@ def test_early_stopping_after_patience():
 def test_jang_step_size_rule(losses, scale):
     trainer = Trainer(paper_controller(), TrainConfig(method="manual", step_adaptation=True, gamma_a=0.2))
     for loss in losses:
-        trainer._adapt_step_size(loss)
+        trainer.adapt_step_size(loss)
     assert trainer.state.step_scale == pytest.approx(scale)
     assert trainer.optimizer.param_groups[0]["lr"] == pytest.approx(0.2 * scale)
 
