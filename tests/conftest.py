@@ -21,3 +21,15 @@ def six_drives_root(tmp_path_factory):
     for path in sorted(DEMOS.glob("*.csv"))[:6]:
         shutil.copy(path, demos / path.name)
     return root
+
+
+@pytest.fixture(scope="module")
+def small_world(six_drives_root):
+    """Six shipped drives and 12-scenario aggregation (``agg.csv``) and validation (``val.csv``) suites: a run of
+    seconds (tests.support.small_config, quick_args)."""
+    from neurofuzzy.world.scenarios import TRAIN_PATH, VALIDATION_PATH, load_scenarios, save_scenarios
+
+    root = six_drives_root
+    save_scenarios(load_scenarios(TRAIN_PATH).select(range(12)), root / "agg.csv")
+    save_scenarios(load_scenarios(VALIDATION_PATH).select(range(12)), root / "val.csv")
+    return root

@@ -12,7 +12,7 @@ from neurofuzzy.fuzzy.equations import (
     weighted_loss,
 )
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
-from tests.test_layer import random_layer
+from tests.support import central_difference, mapping_samples, random_layer
 
 
 def autograd_gradients(layer, x, y_target, weights=None):
@@ -65,20 +65,6 @@ def test_manual_gradients_match_finite_differences():
             assert grad.view(-1)[i].item() == pytest.approx(numeric, rel=1e-5, abs=1e-6 * scale)
 
 
-def central_difference(layer, flat: torch.Tensor, i: int, x: torch.Tensor, y: torch.Tensor, h: float) -> float:
-    """d weighted_loss(layer(x), y) / d flat[i] by central differences of step ``h``; ``flat[i]`` is restored.
-
-    ``flat`` is a flat view of one of the layer's parameters (``param.data.view(-1)``).
-    """
-    old = flat[i].item()
-    flat[i] = old + h
-    up = weighted_loss(layer(x), y).item()
-    flat[i] = old - h
-    down = weighted_loss(layer(x), y).item()
-    flat[i] = old
-    return (up - down) / (2 * h)
-
-
 def make_layer(centres, widths, singletons):
     layer = TSFuzzyLayer(len(centres[0]), len(centres), len(singletons[0]), dtype=torch.float64)
     with torch.no_grad():
@@ -111,19 +97,6 @@ def test_two_rules_by_hand():
     assert d_a.view(-1).tolist() == pytest.approx(expected_a, rel=1e-12)
     assert d_b.view(-1).tolist() == pytest.approx(expected_b, rel=1e-12)
     assert d_c.view(-1).tolist() == pytest.approx(expected_c, rel=1e-12)
-
-
-def smooth_mapping(x):
-    """A smooth avoidance-like surface over the universes: turn away from the obstacle, less when far."""
-    theta, d = x[:, 0], x[:, 1]
-    return (-90.0 * torch.tanh(theta / 35.0 + 0.3) * torch.exp(-d / 20.0)).unsqueeze(1)
-
-
-def mapping_samples(n, seed):
-    g = torch.Generator().manual_seed(seed)
-    x = torch.stack([torch.rand(n, generator=g, dtype=torch.float64) * 180 - 90,
-                     torch.rand(n, generator=g, dtype=torch.float64) * 30], dim=1)
-    return x, smooth_mapping(x)
 
 
 def rmse(layer, x, y):

@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from neurofuzzy import ANFISRegressor
+from tests.support import WEIGHTS_NOT_REPEATS
 
 
 def data(n=400, seed=0):
@@ -103,13 +104,6 @@ def test_cross_val_score():
     X, y = data(300)
     scores = model_selection.cross_val_score(ANFISRegressor(n_terms=3, epochs=20), X, y, cv=3)
     assert scores.shape == (3,) and scores.min() > 0.8
-
-
-#: The validation split, the standardisation and the clusters count rows, not weights, so a weight of 2 is not the
-#: same fit as a repeated row (as for scikit-learn's own estimators with early stopping).
-WEIGHTS_NOT_REPEATS = {
-    "check_sample_weight_equivalence_on_dense_data": "the validation split and standardisation count rows"
-}
 
 
 @pytest.mark.slow

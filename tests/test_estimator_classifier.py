@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from neurofuzzy import ANFISClassifier, ANFISRegressor
-from tests.test_estimator import WEIGHTS_NOT_REPEATS
+from tests.support import WEIGHTS_NOT_REPEATS
 
 
 def blobs(n=150, seed=0):

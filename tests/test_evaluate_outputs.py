@@ -11,12 +11,12 @@ import pytest
 
 from neurofuzzy import evaluate as evaluate_cli
 from neurofuzzy.fuzzy.controller_file import save_controller
-from tests.test_reliability_data import GOOD_ROW, HEADER, assert_one_line, run, scenario_file, tree
+from tests.support import GOOD_ROW, ID_HEADER, assert_one_line, run_cli, tree, write_text
 
 
 @pytest.fixture
 def suite(tmp_path):
-    return scenario_file(tmp_path, f"{HEADER}\na,{GOOD_ROW}\n", "suite.csv")
+    return write_text(tmp_path, f"{ID_HEADER}\na,{GOOD_ROW}\n", "suite.csv")
 
 
 @pytest.mark.parametrize("flag", ["--json", "--per-scenario"])
@@ -24,7 +24,7 @@ def test_a_fifo_output_is_refused_before_the_evaluation_and_stays_a_fifo(tmp_pat
     fifo = tmp_path / "out"
     os.mkfifo(fifo)
     before = tree(tmp_path)
-    code, out, err = run(evaluate_cli.main, ["--scenarios", suite, flag, fifo], capsys)
+    code, out, err = run_cli(evaluate_cli.main, ["--scenarios", suite, flag, fifo], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, f"error: {flag}: {fifo} is a FIFO (named pipe), not a regular file")
     assert stat.S_ISFIFO(os.stat(fifo).st_mode) and tree(tmp_path) == before
@@ -33,7 +33,7 @@ def test_a_fifo_output_is_refused_before_the_evaluation_and_stays_a_fifo(tmp_pat
 def test_a_json_symlink_is_followed_and_kept(tmp_path, capsys, suite):
     (tmp_path / "real.json").write_text("old")
     os.symlink("real.json", tmp_path / "m.json")
-    code, out, err = run(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
+    code, out, err = run_cli(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
     assert code == 0 and err == ""
     assert (tmp_path / "m.json").is_symlink() and '"success_rate"' in (tmp_path / "real.json").read_text()
 
@@ -41,7 +41,7 @@ def test_a_json_symlink_is_followed_and_kept(tmp_path, capsys, suite):
 def test_a_json_symlink_to_an_input_is_refused(tmp_path, capsys, suite):
     os.symlink("suite.csv", tmp_path / "m.json")
     before = tree(tmp_path)
-    code, out, err = run(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
+    code, out, err = run_cli(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, "--json", "is also an input", "it would be overwritten")
     assert tree(tmp_path) == before
@@ -54,7 +54,7 @@ def test_a_full_disk_is_one_line_naming_the_json_and_leaves_the_old_file(tmp_pat
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(os, "fsync", enospc)
-    code, out, err = run(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
+    code, out, err = run_cli(evaluate_cli.main, ["--scenarios", suite, "--json", tmp_path / "m.json"], capsys)
     assert code == 2 and "expert" not in out
     assert_one_line(err, f"cannot write the results: {tmp_path / 'm.json'}: No space left on device; nothing was "
                     "written")  # fmt: skip
@@ -78,7 +78,7 @@ def test_a_full_disk_is_one_line_naming_the_json_and_leaves_the_old_file(tmp_pat
 )
 def test_robot_settings_that_make_a_run_meaningless_are_refused_naming_the_option(tmp_path, capsys, suite, argv,
                                                                                   message):  # fmt: skip
-    code, out, err = run(evaluate_cli.main, ["--controller", "expert", "--scenarios", suite, *argv,
+    code, out, err = run_cli(evaluate_cli.main, ["--controller", "expert", "--scenarios", suite, *argv,
                                              "--json", tmp_path / "m.json"], capsys)  # fmt: skip
     assert code == 2 and out == ""
     assert_one_line(err, message)
@@ -86,7 +86,7 @@ def test_robot_settings_that_make_a_run_meaningless_are_refused_naming_the_optio
 
 
 def test_a_step_of_exactly_half_the_goal_tolerance_runs(capsys, suite):
-    code, out, err = run(evaluate_cli.main, ["--controller", "expert", "--scenarios", suite, "--robot-speed", "5"],
+    code, out, err = run_cli(evaluate_cli.main, ["--controller", "expert", "--scenarios", suite, "--robot-speed", "5"],
                          capsys)  # fmt: skip
     assert code == 0 and "expert" in out and err == ""
 
@@ -98,7 +98,7 @@ def test_a_three_input_estimator_is_one_line_saying_what_the_robot_needs(tmp_pat
     x = rng.normal(size=(60, 3))
     model = ANFISRegressor(n_terms=2, epochs=1).fit(x, x.sum(1))
     save_controller(model.layer_, tmp_path / "est.json")
-    code, out, err = run(evaluate_cli.main, ["--controller", tmp_path / "est.json", "--scenarios", suite], capsys)
+    code, out, err = run_cli(evaluate_cli.main, ["--controller", tmp_path / "est.json", "--scenarios", suite], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, f"{tmp_path / 'est.json'}: inputs: the controller has 3 inputs where the robot's needs 2 "
                     "(theta_obs deg, d_obs units)")  # fmt: skip

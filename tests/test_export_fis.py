@@ -1,8 +1,4 @@
-import functools
-import os
 import re
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
@@ -11,6 +7,7 @@ import torch
 from neurofuzzy.export.fis import FisFormatError, fis_text, parse_fis, read_fis, write_fis
 from neurofuzzy.export.system import describe
 from neurofuzzy.fuzzy.controller_file import paper_controller
+from tests.support import layer_output, octave_evalfis, random_inputs, run_octave, trained_like, trained_on_demos
 
 LABELS = ["TGN", "GN", "AGN", "MN", "APN", "PN", "TPN", "EZ", "TPP", "PP", "APP", "MP", "AGP", "GP", "TGP"]
 TABLE_1 = (
@@ -18,85 +15,6 @@ TABLE_1 = (
     ("TPP", "APP", "MP", "GN", "MN", "APN", "TPN"),
     ("EZ", "TPP", "APP", "PN", "APN", "TPN", "EZ"),
 )
-
-
-def missing_tool(what: str) -> None:
-    """A missing external tool skips the test locally but fails it in CI (where a skip counts as a failure)."""
-    if os.environ.get("CI"):
-        pytest.fail(f"{what} is required in CI")
-    pytest.skip(f"{what} is not available")
-
-
-def trained_like(seed: int = 6) -> torch.nn.Module:
-    """The paper's controller with every centre, width and singleton moved (a stand-in for a trained one).
-
-    One singleton is pushed beyond the output universe (200 deg > 135) to show that nothing is clipped.
-    """
-    layer = paper_controller(dtype=torch.float64)
-    g = torch.Generator().manual_seed(seed)
-    with torch.no_grad():
-        layer.centres += torch.randn(21, 2, generator=g, dtype=torch.float64) * torch.tensor([6.0, 2.0])
-        layer.widths *= torch.exp(0.3 * (2 * torch.rand(21, 2, generator=g, dtype=torch.float64) - 1))
-        layer.singletons += 10 * torch.randn(21, 1, generator=g, dtype=torch.float64)
-        layer.singletons[0, 0] = 200.0  # r01 (S, LL), a corner of the input space
-    return layer
-
-
-@functools.cache
-def _trained_parameters() -> dict:
-    from neurofuzzy.learn.training import TrainConfig, Trainer, TrainingData
-    from neurofuzzy.shipped import shipped_path
-    from neurofuzzy.world.drives import load_demonstrations
-
-    data = load_demonstrations(shipped_path("demos"))
-    cfg = TrainConfig(method="autograd", epochs=8, batch_size=512, lr=0.5, patience=20)
-    trainer = Trainer(paper_controller(dtype=torch.float64), cfg)
-    trainer.fit(TrainingData(data.inputs, data.targets))
-    return {k: v.clone() for k, v in trainer.layer.state_dict().items()}
-
-
-def trained_on_demos() -> torch.nn.Module:
-    """The paper's controller really trained (8 epochs of Adam on the shipped drives), not just perturbed."""
-    layer = paper_controller(dtype=torch.float64)
-    layer.load_state_dict(_trained_parameters())
-    return layer
-
-
-def random_inputs(n: int = 1000, seed: int = 6) -> np.ndarray:
-    """(n, 2) inputs in the universes, theta_obs in [-90, 90] deg and d_obs in [0, 30] units; the first row is
-    the trained-like r01's centre (clipped to the universes), where that controller goes above 135 deg."""
-    rng = np.random.default_rng(seed)
-    x = np.column_stack([rng.uniform(-90, 90, n), rng.uniform(0, 30, n)])
-    x[0] = np.clip(trained_like().centres[0].detach().numpy(), [-90, 0], [90, 30])
-    return x
-
-
-def layer_output(layer, x: np.ndarray) -> np.ndarray:
-    return layer(torch.tensor(x, dtype=torch.float64)).detach().numpy()[:, 0]
-
-
-def run_octave(tmp_path, script: str) -> subprocess.CompletedProcess:
-    if shutil.which("octave-cli") is None:
-        missing_tool("octave-cli (Debian packages octave, octave-fuzzy-logic-toolkit)")
-    proc = subprocess.run(
-        ["octave-cli", "--no-gui", "--norc", "--quiet", "--eval", "pkg load fuzzy-logic-toolkit; " + script],
-        cwd=tmp_path, capture_output=True, text=True, timeout=300,
-    )
-    if "package fuzzy-logic-toolkit is not installed" in proc.stderr:
-        missing_tool("Octave's fuzzy-logic-toolkit (Debian package octave-fuzzy-logic-toolkit)")
-    assert proc.returncode == 0, proc.stderr
-    return proc
-
-
-def octave_evalfis(tmp_path, fis_path, x: np.ndarray) -> np.ndarray:
-    """evalfis of every row of x in one Octave process."""
-    np.savetxt(tmp_path / "inputs.txt", x, fmt="%.17g")
-    run_octave(
-        tmp_path,
-        f"fis = readfis('{fis_path}'); X = dlmread('inputs.txt'); y = evalfis(X, fis); "
-        "fid = fopen('out.txt', 'w'); fprintf(fid, '%.17g\\n', y); fclose(fid);",
-    )
-    return np.loadtxt(tmp_path / "out.txt")
 
 
 # --- the text --------------------------------------------------------------------------------------------

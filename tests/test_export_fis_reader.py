@@ -11,8 +11,7 @@ from neurofuzzy.export.fis import FisFormatError, read_fis, write_layer_fis
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
 from neurofuzzy.fuzzy.variables import attach_variables
-from tests.test_export_fis import run_octave
-from tests.test_layer_variants import make_layer
+from tests.support import make_layer, run_octave
 
 VARIANTS = [("gbell", 1, "shared", 2), ("gbell", 0, "per-rule", 1), ("gaussian", 1, "per-rule", 2),
             ("gaussian", 0, "shared", 1), ("gbell", 1, "per-rule", 3)]  # fmt: skip

@@ -13,7 +13,15 @@ import torch
 from neurofuzzy.export.fll import fll_text, write_fll
 from neurofuzzy.export.system import describe
 from neurofuzzy.fuzzy.controller_file import paper_controller
-from tests.test_export_fis import layer_output, missing_tool, random_inputs, trained_like, trained_on_demos
+from tests.support import (
+    fuzzylite_cpp,
+    fuzzylite_cpp_model,
+    layer_output,
+    missing_tool,
+    random_inputs,
+    trained_like,
+    trained_on_demos,
+)
 
 PYFUZZYLITE = "pyfuzzylite==8.0.6"
 CONTROLLERS = pytest.mark.parametrize(
@@ -50,37 +58,6 @@ def test_trained_text_is_per_rule(tmp_path):
     assert "  rule: if theta_obs is r07_" in text
     c = layer.centres[0, 0].item()
     assert f" Gaussian {c!r} " in text  # repr: every digit of the float64
-
-
-def fuzzylite_cpp_model(layer, x: np.ndarray, threshold: float = 1e-6) -> np.ndarray:
-    """An independent NumPy model of fuzzylite 6.0's evaluation: a rule fires only when its activation degree
-    is greater than 0 by more than fuzzylite's macheps 1e-6 (``Rule::trigger``: ``Op::isGt(degree, 0.0)``);
-    the others are left out of the weighted average."""
-    c, w = layer.centres.detach().numpy(), layer.widths.detach().numpy()
-    s = layer.singletons.detach().numpy()[:, 0]
-    u = np.exp(-np.square(x[:, None, :] - c) / (2 * np.square(w))).prod(axis=-1)  # (B, N)
-    u = np.where(u >= threshold, u, 0.0)
-    return (u * s).sum(axis=1) / u.sum(axis=1)
-
-
-def write_fld(path: Path, x: np.ndarray) -> None:
-    lines = ["theta_obs d_obs"] + [" ".join(repr(float(v)) for v in row) for row in x]
-    path.write_text("\n".join(lines) + "\n")
-
-
-def fuzzylite_cpp(tmp_path: Path, fll: Path, x: np.ndarray) -> np.ndarray:
-    if shutil.which("fuzzylite") is None:
-        missing_tool("fuzzylite (Debian package fuzzylite)")
-    write_fld(tmp_path / "inputs.fld", x)
-    proc = subprocess.run(
-        ["fuzzylite", "-i", str(fll), "-of", "fld", "-d", "inputs.fld", "-o", "out.fld", "-decimals", "17"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=120,
-    )
-    assert proc.returncode == 0 and "error" not in proc.stdout + proc.stderr, proc.stdout + proc.stderr
-    out = np.loadtxt(tmp_path / "out.fld", skiprows=1, ndmin=2)
-    # Inputs are echoed back with 17 decimals, equal to ~1e-16: they were read and kept in double precision.
-    np.testing.assert_allclose(out[:, :2], x, rtol=1e-15, atol=1e-17)
-    return out[:, 2]
 
 
 @CONTROLLERS

@@ -6,8 +6,7 @@ import pytest
 import torch
 
 from neurofuzzy.export.fis import layer_fis_text, write_layer_fis
-from tests.test_export_fis import octave_evalfis, run_octave
-from tests.test_layer_variants import make_layer
+from tests.support import make_layer, octave_evalfis, run_octave
 
 
 @pytest.mark.parametrize(("membership", "order", "layout", "n_outputs"),

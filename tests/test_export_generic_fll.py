@@ -17,7 +17,7 @@ from neurofuzzy.fuzzy.controller_file import save_controller
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
 from neurofuzzy.fuzzy.variables import attach_variables
-from tests.test_export_fis import missing_tool
+from tests.support import missing_tool
 
 VARIANTS = [("gbell", 1, "shared", 2), ("gbell", 0, "per-rule", 1), ("gaussian", 1, "per-rule", 2),
             ("gaussian", 0, "shared", 1), ("gbell", 1, "per-rule", 3)]  # fmt: skip

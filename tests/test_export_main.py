@@ -11,7 +11,7 @@ import pytest
 
 from neurofuzzy.export.__main__ import main
 from neurofuzzy.fuzzy.controller_file import PAPER_CONTROLLER_PATH
-from tests.test_reliability_data import assert_one_line, run, tree
+from tests.support import assert_one_line, run_cli, tree
 
 PROG = "python -m neurofuzzy.export: error: "
 
@@ -25,7 +25,7 @@ def controller(tmp_path):
 def test_an_onnx_fifo_is_refused_before_anything_is_read(tmp_path, capsys, controller):
     os.mkfifo(tmp_path / "c.onnx")
     before = tree(tmp_path)
-    code, out, err = run(main, [controller, "--to", tmp_path / "x", "--onnx", tmp_path / "c.onnx"], capsys)
+    code, out, err = run_cli(main, [controller, "--to", tmp_path / "x", "--onnx", tmp_path / "c.onnx"], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, f"{PROG}--onnx: {tmp_path / 'c.onnx'} is a FIFO (named pipe), not a regular file")
     assert stat.S_ISFIFO(os.stat(tmp_path / "c.onnx").st_mode) and tree(tmp_path) == before
@@ -34,7 +34,7 @@ def test_an_onnx_fifo_is_refused_before_anything_is_read(tmp_path, capsys, contr
 
 def test_an_onnx_folder_is_refused_naming_it_not_a_temporary(tmp_path, capsys, controller):
     (tmp_path / "adir").mkdir()
-    code, out, err = run(main, [controller, "--onnx", tmp_path / "adir"], capsys)
+    code, out, err = run_cli(main, [controller, "--onnx", tmp_path / "adir"], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, f"{PROG}--onnx: {tmp_path / 'adir'} is a folder, not a file")
     assert ".tmp" not in err and list((tmp_path / "adir").iterdir()) == []
@@ -43,7 +43,7 @@ def test_an_onnx_folder_is_refused_naming_it_not_a_temporary(tmp_path, capsys, c
 def test_an_onnx_symlink_is_followed_and_kept(tmp_path, capsys, controller):
     (tmp_path / "real.onnx").write_text("old")
     os.symlink("real.onnx", tmp_path / "c.onnx")
-    code, out, err = run(main, [controller, "--onnx", tmp_path / "c.onnx"], capsys)
+    code, out, err = run_cli(main, [controller, "--onnx", tmp_path / "c.onnx"], capsys)
     assert code == 0 and err == ""
     assert (tmp_path / "c.onnx").is_symlink() and (tmp_path / "real.onnx").read_bytes()[:2] != b"ol"
 
@@ -52,7 +52,7 @@ def test_an_onnx_symlink_is_followed_and_kept(tmp_path, capsys, controller):
 def test_the_input_controller_is_never_an_output(tmp_path, capsys, controller, output):
     os.symlink("pc.json", tmp_path / "link.onnx")
     before = tree(tmp_path)
-    code, out, err = run(main, [controller, "--onnx", tmp_path / output], capsys)
+    code, out, err = run_cli(main, [controller, "--onnx", tmp_path / output], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, f"{PROG}--onnx: {tmp_path / output} is the input controller {controller}; it would be "
                     "overwritten")  # fmt: skip
@@ -60,9 +60,9 @@ def test_the_input_controller_is_never_an_output(tmp_path, capsys, controller, o
 
 
 def test_a_fis_exported_into_its_own_folder_is_refused(tmp_path, capsys, controller):
-    assert run(main, [controller, "--to", tmp_path / "x"], capsys)[0] == 0
+    assert run_cli(main, [controller, "--to", tmp_path / "x"], capsys)[0] == 0
     before = tree(tmp_path)
-    code, out, err = run(main, [tmp_path / "x" / "controller.fis", "--to", tmp_path / "x"], capsys)
+    code, out, err = run_cli(main, [tmp_path / "x" / "controller.fis", "--to", tmp_path / "x"], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, f"{PROG}--to: {tmp_path / 'x' / 'controller.fis'} is the input controller")
     assert tree(tmp_path) == before
@@ -78,11 +78,11 @@ def test_a_full_disk_is_one_line_and_every_file_is_whole_or_absent(tmp_path, cap
         real_fsync(fd)
 
     monkeypatch.setattr(os, "fsync", fill_up)
-    code, out, err = run(main, [controller, "--to", tmp_path / "x"], capsys)
+    code, out, err = run_cli(main, [controller, "--to", tmp_path / "x"], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, f"{PROG}{tmp_path / 'x' / 'controller.fis'}: No space left on device; nothing was written")
     assert sorted(p.name for p in (tmp_path / "x").iterdir()) == ["rules.csv", "rules.md"]  # no temporary left
     monkeypatch.undo()
-    assert run(main, [controller, "--to", tmp_path / "y"], capsys)[0] == 0
+    assert run_cli(main, [controller, "--to", tmp_path / "y"], capsys)[0] == 0
     for name in ("rules.csv", "rules.md"):
         assert (tmp_path / "x" / name).read_bytes() == (tmp_path / "y" / name).read_bytes()

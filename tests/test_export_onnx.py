@@ -51,7 +51,7 @@ def test_non_finite_controller_is_refused_and_nothing_written(tmp_path):
 @pytest.mark.parametrize("order", [0, 1])
 @pytest.mark.parametrize("layout", ["per-rule", "shared"])
 def test_every_layer_variant_in_onnxruntime_equals_the_layer(tmp_path, membership, order, layout):
-    from tests.test_layer_variants import make_layer
+    from tests.support import make_layer
 
     layer = make_layer(membership, order, layout, dtype=torch.float32)
     path = to_onnx(layer, tmp_path / "variant.onnx")

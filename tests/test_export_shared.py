@@ -19,8 +19,7 @@ from neurofuzzy.fuzzy.controller_file import build_controller, load_controller, 
 from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
-from tests.test_export_fis import layer_output, octave_evalfis, random_inputs, run_octave
-from tests.test_export_fll import fuzzylite_cpp, fuzzylite_cpp_model
+from tests.support import fuzzylite_cpp, fuzzylite_cpp_model, layer_output, octave_evalfis, random_inputs, run_octave
 
 DATA = Path(__file__).parent / "data"
 TRAINED_SHARED = DATA / "trained_shared.json"

@@ -13,7 +13,7 @@ from neurofuzzy.export.tables import rules_csv, rules_markdown
 from neurofuzzy.fuzzy.controller_file import PAPER_CONTROLLER_PATH, paper_controller, save_controller
 from neurofuzzy.fuzzy.extraction import extract_rules
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
-from tests.test_export_fis import trained_like
+from tests.support import trained_like
 
 # Table 1 of docs/design.md §1, typed out as the CSV it must become.
 PAPER_CSV = """d_obs \\ theta_obs,LL,ML,SL,EZ,SR,MR,LR

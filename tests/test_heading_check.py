@@ -9,7 +9,7 @@ import pytest
 from neurofuzzy.world import drives as drives_cli
 from neurofuzzy.world.drives import DriveFileError, read_drive
 from neurofuzzy.world.heading_check import TOLERANCE, heading_mismatch
-from tests.test_reliability_data import assert_one_line, demo_frame, run
+from tests.support import assert_one_line, demo_frame, run_cli
 
 
 def gentle_drive(n=300, amplitude=0.05):
@@ -33,7 +33,7 @@ def test_small_headings_in_degrees_are_refused_naming_file_row_and_column(tmp_pa
         r"disagrees with the direction of travel .* read as degrees",
     ):
         read_drive(tmp_path / "deg.csv")
-    code, out, err = run(drives_cli.main, [tmp_path / "deg.csv"], capsys)
+    code, out, err = run_cli(drives_cli.main, [tmp_path / "deg.csv"], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, "deg.csv", "'theta'", "was it written in degrees?")
 

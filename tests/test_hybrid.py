@@ -8,7 +8,7 @@ import torch
 from neurofuzzy.fuzzy.grid import grid_layer, to_raw_units_
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
 from neurofuzzy.learn.hybrid import NormalisedStep, StepSizeRule, fit_layer, least_squares_consequents
-from tests.test_layer_variants import make_layer
+from tests.support import make_layer
 
 
 def numpy_regressors(w: np.ndarray, x: np.ndarray, order: int) -> np.ndarray:

@@ -7,16 +7,7 @@ from hypothesis import strategies as st
 
 from neurofuzzy.fuzzy.equations import manual_gradients, weighted_loss
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer, crossing_width
-
-
-def random_layer(n_inputs=2, n_rules=21, n_outputs=1, seed=0, dtype=torch.float64):
-    torch.manual_seed(seed)
-    layer = TSFuzzyLayer(n_inputs, n_rules, n_outputs, dtype=dtype)
-    with torch.no_grad():
-        layer.centres.uniform_(-50, 50)
-        layer.widths.uniform_(2, 20)
-        layer.singletons.uniform_(-135, 135)
-    return layer
+from tests.support import random_layer
 
 
 def test_shapes_and_parameters():

@@ -15,7 +15,7 @@ from neurofuzzy.fuzzy.layer import INPUT_LIMIT, compute_dtype
 from neurofuzzy.fuzzy.shared_layer import eq17_gradients, parameter_groups
 from neurofuzzy.world.evaluation import evaluate_controller
 from neurofuzzy.world.scenarios import canonical_scenario
-from tests.test_layer_variants import VARIANTS, make_layer
+from tests.support import VARIANTS, make_layer
 
 LOW = [torch.float16, torch.bfloat16]
 LAYOUTS = ["per-rule", "shared"]

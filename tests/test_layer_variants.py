@@ -11,31 +11,7 @@ from neurofuzzy.fuzzy.equations import manual_gradients, weighted_loss
 from neurofuzzy.fuzzy.gradients import eq17, named_parameter_groups
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
-from tests.test_equations import central_difference
-
-VARIANTS = list(itertools.product(["gaussian", "gbell"], [0, 1], ["per-rule", "shared"]))
-
-
-def make_layer(membership, order, layout, n_outputs=2, seed=0, dtype=torch.float64):
-    """A 3-input layer with randomised parameters: 12 per-rule rules, or a 3 x 2 x 2 shared grid."""
-    torch.manual_seed(seed)
-    if layout == "shared":
-        table = list(itertools.product(range(3), range(2), range(2)))
-        layer = SharedTermLayer([3, 2, 2], table, n_outputs, constrained=False, dtype=dtype,
-                                membership=membership, order=order)  # fmt: skip
-    else:
-        layer = TSFuzzyLayer(3, 12, n_outputs, dtype=dtype, membership=membership, order=order)
-    with torch.no_grad():
-        for name, p in named_parameter_groups(layer).items():
-            if "centres" in name:
-                p.uniform_(-2, 2)
-            elif "widths" in name:
-                p.uniform_(0.4, 1.5)
-            elif "slopes" in name:
-                p.uniform_(0.8, 3.0)
-            else:
-                p.normal_()
-    return layer
+from tests.support import VARIANTS, central_difference, make_layer
 
 
 def batch(n=300, seed=1, far=True):

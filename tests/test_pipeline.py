@@ -6,27 +6,13 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 import torch
 
 from neurofuzzy.fuzzy.controller_file import load_controller
-from neurofuzzy.learn.config import AggregationConfig, DataConfig, RunConfig, ValidationConfig
 from neurofuzzy.learn.pipeline import TrainingRun
-from neurofuzzy.learn.training import TrainConfig
-from neurofuzzy.world.scenarios import TRAIN_PATH, VALIDATION_PATH, load_scenarios, save_scenarios
-
-REPO = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def small_world(six_drives_root):
-    """Six shipped drives and 12-scenario aggregation / validation suites: a run of seconds."""
-    root = six_drives_root
-    save_scenarios(load_scenarios(TRAIN_PATH).select(range(12)), root / "agg.csv")
-    save_scenarios(load_scenarios(VALIDATION_PATH).select(range(12)), root / "val.csv")
-    return root
+from tests.support import REPO, InterruptAt, small_config
 
 
 def small_args(world, out, *extra):
@@ -35,15 +21,6 @@ def small_args(world, out, *extra):
         "--aggregation-scenarios", str(world / "agg.csv"), "--validation-scenarios", str(world / "val.csv"),
         "--no-tensorboard", "--threads", "1", *extra,
     ]  # fmt: skip
-
-
-def small_config(world, out, method="autograd"):
-    return RunConfig(
-        out=str(out), tensorboard=False, data=DataConfig(demos=str(world / "demos")),
-        train=TrainConfig(method=method, epochs=3),
-        aggregation=AggregationConfig(rounds=1, scenarios=str(world / "agg.csv")),
-        validation=ValidationConfig(scenarios=str(world / "val.csv")),
-    )  # fmt: skip
 
 
 def run_script(*args, **kw):
@@ -92,17 +69,6 @@ def test_refuses_to_overwrite_a_run(small_world, tmp_path):
     (out / "checkpoint.pt").write_bytes(b"")
     with pytest.raises(FileExistsError, match="--resume"):
         TrainingRun.from_config(small_config(small_world, out))
-
-
-class InterruptAt:
-    """A run callback that raises KeyboardInterrupt (what Ctrl-C does) after a given global epoch."""
-
-    def __init__(self, epoch):
-        self.epoch = epoch
-
-    def on_epoch_end(self, epoch, layer, scalars):
-        if epoch == self.epoch:
-            raise KeyboardInterrupt
 
 
 @pytest.mark.slow

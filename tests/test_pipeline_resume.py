@@ -19,18 +19,7 @@ from neurofuzzy.learn.pipeline import TrainingRun
 from neurofuzzy.learn.tuning_phase import TuningPhase
 from neurofuzzy.train import main
 from neurofuzzy.views.tensorboard import TensorBoardCallback
-from neurofuzzy.world.scenarios import TRAIN_PATH, VALIDATION_PATH, load_scenarios, save_scenarios
-from tests.test_pipeline import InterruptAt, small_config
-from tests.test_reliability_run import error_line, quick_args, snapshot, strict_json
-
-
-@pytest.fixture(scope="module")
-def small_world(six_drives_root):
-    root = six_drives_root
-    save_scenarios(load_scenarios(TRAIN_PATH).select(range(12)), root / "agg.csv")
-    save_scenarios(load_scenarios(VALIDATION_PATH).select(range(12)), root / "val.csv")
-    return root
-
+from tests.support import InterruptAt, error_line, quick_args, small_config, snapshot, strict_json
 
 # --- outputs that are inputs ----------------------------------------------------------------------------------
 

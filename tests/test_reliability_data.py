@@ -13,7 +13,6 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 import torch
 
@@ -27,51 +26,7 @@ from neurofuzzy.world.expert import ScriptedExpert, write_drives
 from neurofuzzy.world.metrics import suite_metrics
 from neurofuzzy.world.scenarios import COLUMNS, ScenarioFileError, Scenarios, load_scenarios
 from neurofuzzy.world.simulator import simulate
-
-ROOT = Path(__file__).resolve().parents[1]
-DEMO = sorted((ROOT / "data" / "demos").glob("train-*.csv"))[0]
-HEADER = "id," + ",".join(COLUMNS)
-GOOD_ROW = "0,0,0,100,0,50,2,10"  # the canonical scenario
-
-
-def run(main, argv, capsys) -> tuple[int, str, str]:
-    """Run a command line in-process: (exit code, stdout, stderr)."""
-    try:
-        code = main([str(a) for a in argv])
-    except SystemExit as e:
-        code = e.code
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_line(err: str, *words: str) -> None:
-    """stderr is exactly one line, no traceback, holding every word."""
-    assert err.endswith("\n") and err.count("\n") == 1, err
-    assert "Traceback" not in err and "np.float64" not in err
-    for word in words:
-        assert word in err, (word, err)
-
-
-def tree(root: Path) -> dict[str, bytes]:
-    """Every regular file under ``root`` with its bytes (FIFOs are listed by name, never opened)."""
-    out = {}
-    for p in sorted(root.rglob("*")):
-        if p.is_fifo():
-            out[str(p.relative_to(root))] = b"<fifo>"
-        elif p.is_file():
-            out[str(p.relative_to(root))] = p.read_bytes()
-    return out
-
-
-def demo_frame() -> pd.DataFrame:
-    return pd.read_csv(DEMO)
-
-
-def scenario_file(tmp_path: Path, text: str, name: str = "s.csv") -> Path:
-    path = tmp_path / name
-    path.write_text(text)
-    return path
-
+from tests.support import DEMO, GOOD_ROW, ID_HEADER, REPO, assert_one_line, demo_frame, run_cli, tree, write_text
 
 # --- 1. drive files: units, speed, magnitudes, FIFOs, delimiters, non-finite cells ---------------------------
 
@@ -84,7 +39,7 @@ def test_degrees_without_theta_des_are_refused_naming_file_column_and_row(tmp_pa
     row = int(np.flatnonzero(frame["theta"].abs() > 2 * math.pi)[0]) + 1
     with pytest.raises(DriveFileError, match=rf"deg\.csv: row {row} .*'theta'.*radians.*degrees"):
         load_demonstrations(path)
-    code, out, err = run(drives_cli.main, [path], capsys)
+    code, out, err = run_cli(drives_cli.main, [path], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, "deg.csv", f"row {row}", "'theta'", "degrees")
 
@@ -100,7 +55,7 @@ def test_steering_in_degrees_is_refused_even_when_the_heading_looks_like_radians
 
 
 def test_shipped_drives_pass_the_unit_check():
-    for demos in (ROOT / "data" / "demos", ROOT / "data" / "demos-cluttered"):
+    for demos in (REPO / "data" / "demos", REPO / "data" / "demos-cluttered"):
         assert load_demonstrations(demos).summary.drives == len(list(demos.glob("*.csv"))) >= 40
 
 
@@ -156,7 +111,7 @@ def test_a_fifo_in_a_data_folder_is_refused_at_once(tmp_path, fifo_name):
     for target in (folder, folder / fifo_name):
         proc = subprocess.run(
             [sys.executable, "-m", "neurofuzzy.world.drives", str(target)],
-            capture_output=True, text=True, timeout=120, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)},
+            capture_output=True, text=True, timeout=120, cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)},
         )  # fmt: skip
         assert proc.returncode == 2 and proc.stdout == ""
         assert_one_line(proc.stderr, fifo_name, "FIFO")
@@ -171,7 +126,7 @@ def test_a_folder_named_like_a_drive_is_refused(tmp_path):
 
 def test_semicolon_delimited_drive_is_named_as_such(tmp_path, capsys):
     demo_frame().to_csv(tmp_path / "semi.csv", sep=";", index=False)
-    code, _, err = run(drives_cli.main, [tmp_path / "semi.csv"], capsys)
+    code, _, err = run_cli(drives_cli.main, [tmp_path / "semi.csv"], capsys)
     assert code == 2
     assert_one_line(err, "semi.csv", "the header was read as one field", "comma-separated")
     assert "missing column" not in err
@@ -214,10 +169,10 @@ def test_an_escaping_scenario_id_stays_inside_the_experts_out(tmp_path, capsys, 
     work.mkdir(parents=True)
     absolute = tmp_path / "abs"  # an absolute id, inside this test's folder so that no other file is at risk
     other_row = GOOD_ROW.replace(",2,", ",-2,")
-    scenarios = scenario_file(tmp_path, f"{HEADER}\n../../x,{GOOD_ROW}\n{absolute},{other_row}\n")
+    scenarios = write_text(tmp_path, f"{ID_HEADER}\n../../x,{GOOD_ROW}\n{absolute},{other_row}\n")
     monkeypatch.chdir(work)
     before = tree(tmp_path)
-    code, out, _ = run(expert_cli.main, ["--scenarios", scenarios, "--out", "out"], capsys)
+    code, out, _ = run_cli(expert_cli.main, ["--scenarios", scenarios, "--out", "out"], capsys)
     assert code == 0 and "wrote 2 drive file(s)" in out
     new = set(tree(tmp_path)) - set(before)
     assert new == {"a/b/out/x.csv", f"a/b/out/{safe_file_name(absolute)}.csv"}
@@ -233,10 +188,10 @@ def test_ids_that_make_the_same_file_name_get_two_files(tmp_path):
 
 
 def test_duplicate_scenario_ids_are_refused_naming_both_rows(tmp_path):
-    path = scenario_file(tmp_path, f"{HEADER}\nx,{GOOD_ROW}\ny,{GOOD_ROW}\nx,{GOOD_ROW}\n")
+    path = write_text(tmp_path, f"{ID_HEADER}\nx,{GOOD_ROW}\ny,{GOOD_ROW}\nx,{GOOD_ROW}\n")
     with pytest.raises(ScenarioFileError, match=r"row 3 \(line 4\), column 'id': the id 'x' is already the id of row 1"):  # noqa: E501
         load_scenarios(path)
-    clash = scenario_file(tmp_path, f"{HEADER}\nrow2,{GOOD_ROW}\n,{GOOD_ROW}\n", "clash.csv")  # row 2 is 'row2'
+    clash = write_text(tmp_path, f"{ID_HEADER}\nrow2,{GOOD_ROW}\n,{GOOD_ROW}\n", "clash.csv")  # row 2 is 'row2'
     with pytest.raises(ScenarioFileError, match="row 2 .*'row2' is already the id of row 1"):
         load_scenarios(clash)
 
@@ -244,10 +199,10 @@ def test_duplicate_scenario_ids_are_refused_naming_both_rows(tmp_path):
 def test_evaluate_plots_stay_inside_plots_and_never_share_a_file(tmp_path, capsys, monkeypatch):
     work = tmp_path / "a" / "b"
     work.mkdir(parents=True)
-    suite = scenario_file(tmp_path, f"{HEADER}\n../../../x,{GOOD_ROW}\ncanonical,{GOOD_ROW.replace(',2,', ',-2,')}\n")
+    suite = write_text(tmp_path, f"{ID_HEADER}\n../../../x,{GOOD_ROW}\ncanonical,{GOOD_ROW.replace(',2,', ',-2,')}\n")
     monkeypatch.chdir(work)
     before = tree(tmp_path)
-    code, _, _ = run(evaluate_cli.main, ["--scenarios", suite, "--plots", "figs", "--n-plots", "2"], capsys)
+    code, _, _ = run_cli(evaluate_cli.main, ["--scenarios", suite, "--plots", "figs", "--n-plots", "2"], capsys)
     assert code == 0
     new = sorted(set(tree(tmp_path)) - set(before))
     assert new == ["a/b/figs/workspace_canonical-2.png", "a/b/figs/workspace_canonical.png",
@@ -268,20 +223,20 @@ def bad_scenario_files(tmp_path: Path) -> dict[str, tuple[Path, tuple[str, ...]]
         "folder": (tmp_path / "folder.csv", ("folder.csv", "is a folder")),
         "fifo": (tmp_path / "fifo.csv", ("fifo.csv", "FIFO")),
         "binary": (tmp_path / "binary.csv", ("binary.csv", "not a UTF-8 text file")),
-        "columns": (scenario_file(tmp_path, "id,start_x\na,0\n", "cols.csv"), ("cols.csv", "missing column")),
-        "number": (scenario_file(tmp_path, f"{HEADER}\na,0,zero,0,100,0,50,2,10\n", "num.csv"),
+        "columns": (write_text(tmp_path, "id,start_x\na,0\n", "cols.csv"), ("cols.csv", "missing column")),
+        "number": (write_text(tmp_path, f"{ID_HEADER}\na,0,zero,0,100,0,50,2,10\n", "num.csv"),
                    ("num.csv", "row 1", "'start_y'", "expected a number")),
-        "semicolon": (scenario_file(tmp_path, HEADER.replace(",", ";") + "\n", "semi.csv"),
+        "semicolon": (write_text(tmp_path, ID_HEADER.replace(",", ";") + "\n", "semi.csv"),
                       ("semi.csv", "read as one field")),
-        "huge": (scenario_file(tmp_path, f"{HEADER}\na,1e300,0,0,100,0,50,2,10\n", "huge.csv"),
+        "huge": (write_text(tmp_path, f"{ID_HEADER}\na,1e300,0,0,100,0,50,2,10\n", "huge.csv"),
                  ("huge.csv", "'start_x'", "beyond any workspace")),
-        "degrees": (scenario_file(tmp_path, f"{HEADER}\na,0,0,45,100,0,50,2,10\n", "deg.csv"),
+        "degrees": (write_text(tmp_path, f"{ID_HEADER}\na,0,0,45,100,0,50,2,10\n", "deg.csv"),
                     ("deg.csv", "'start_theta'", "degrees")),
-        "duplicate": (scenario_file(tmp_path, f"{HEADER}\na,{GOOD_ROW}\na,{GOOD_ROW}\n", "dup.csv"),
+        "duplicate": (write_text(tmp_path, f"{ID_HEADER}\na,{GOOD_ROW}\na,{GOOD_ROW}\n", "dup.csv"),
                       ("dup.csv", "row 2", "row 1")),
-        "start at goal": (scenario_file(tmp_path, f"{HEADER}\na,5,5,0,5,5,50,2,10\n", "sg.csv"),
+        "start at goal": (write_text(tmp_path, f"{ID_HEADER}\na,5,5,0,5,5,50,2,10\n", "sg.csv"),
                           ("sg.csv", "row 1", "the goal is the start")),
-        "header only": (scenario_file(tmp_path, HEADER + "\n", "empty.csv"), ("empty.csv", "no scenarios")),
+        "header only": (write_text(tmp_path, ID_HEADER + "\n", "empty.csv"), ("empty.csv", "no scenarios")),
         "checkpoint": (tmp_path / "checkpoint.pt", ("checkpoint.pt",)),
     }  # fmt: skip
     return files
@@ -298,7 +253,7 @@ def test_any_bad_scenario_file_given_to_the_expert_is_one_line(tmp_path, capsys,
     out_dir.mkdir()
     (out_dir / "kept.csv").write_text("an earlier drive\n")
     before = tree(tmp_path)
-    code, out, err = run(expert_cli.main, ["--scenarios", path, "--out", out_dir], capsys)
+    code, out, err = run_cli(expert_cli.main, ["--scenarios", path, "--out", out_dir], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, "--scenarios", *words)
     assert tree(tmp_path) == before
@@ -307,17 +262,17 @@ def test_any_bad_scenario_file_given_to_the_expert_is_one_line(tmp_path, capsys,
 @pytest.mark.parametrize("case", ["fifo", "binary", "duplicate", "start at goal"])
 def test_any_bad_scenario_file_given_to_evaluate_is_one_line(tmp_path, capsys, case):
     path, words = bad_scenario_files(tmp_path)[case]
-    code, out, err = run(evaluate_cli.main, ["--scenarios", path], capsys)
+    code, out, err = run_cli(evaluate_cli.main, ["--scenarios", path], capsys)
     assert code == 2 and out == ""
     assert_one_line(err, *words)
 
 
 def test_python_m_neurofuzzy_expert_is_the_same_command(tmp_path):
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    bad = scenario_file(tmp_path, "id;start_x\n", "semi.csv")
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    bad = write_text(tmp_path, "id;start_x\n", "semi.csv")
     for module in ("neurofuzzy.expert", "neurofuzzy.world.expert"):
         proc = subprocess.run([sys.executable, "-m", module, "--scenarios", str(bad), "--out", str(tmp_path / "o")],
-                              capture_output=True, text=True, timeout=300, cwd=ROOT, env=env)  # fmt: skip
+                              capture_output=True, text=True, timeout=300, cwd=REPO, env=env)  # fmt: skip
         assert proc.returncode == 2 and proc.stdout == ""
         assert_one_line(proc.stderr, "semi.csv", "read as one field")
     assert not (tmp_path / "o").exists()
@@ -325,17 +280,17 @@ def test_python_m_neurofuzzy_expert_is_the_same_command(tmp_path):
 
 def test_expert_out_that_cannot_be_a_folder_is_refused_before_driving(tmp_path, capsys):
     (tmp_path / "file").write_text("x")
-    good = scenario_file(tmp_path, f"{HEADER}\na,{GOOD_ROW}\n")
+    good = write_text(tmp_path, f"{ID_HEADER}\na,{GOOD_ROW}\n")
     for out in (tmp_path / "file", tmp_path / "file" / "sub"):
-        code, stdout, err = run(expert_cli.main, ["--scenarios", good, "--out", out], capsys)
+        code, stdout, err = run_cli(expert_cli.main, ["--scenarios", good, "--out", out], capsys)
         assert code == 2 and stdout == ""
         assert_one_line(err, "--out", "is not a folder")
     assert (tmp_path / "file").read_text() == "x"
 
 
 def test_a_start_within_the_goal_tolerance_is_reported_not_a_traceback(tmp_path, capsys):
-    suite = scenario_file(tmp_path, f"{HEADER}\nnear,5,5,0,5.5,5,50,2,10\nok,{GOOD_ROW}\n")
-    code, out, err = run(expert_cli.main, ["--scenarios", suite, "--out", tmp_path / "o"], capsys)
+    suite = write_text(tmp_path, f"{ID_HEADER}\nnear,5,5,0,5.5,5,50,2,10\nok,{GOOD_ROW}\n")
+    code, out, err = run_cli(expert_cli.main, ["--scenarios", suite, "--out", tmp_path / "o"], capsys)
     assert code == 1 and err == "" and "no step taken" in out and "near" in out
     assert sorted(p.name for p in (tmp_path / "o").iterdir()) == ["ok.csv"]
 
@@ -344,7 +299,7 @@ def evaluate_outputs(tmp_path: Path) -> dict[str, tuple[list, tuple[str, ...]]]:
     folder = tmp_path / "folder"
     folder.mkdir()
     (tmp_path / "file").write_text("x")
-    suite = scenario_file(tmp_path, f"{HEADER}\na,{GOOD_ROW}\n", "suite.csv")
+    suite = write_text(tmp_path, f"{ID_HEADER}\na,{GOOD_ROW}\n", "suite.csv")
     return {
         "--json folder": (["--json", folder], ("--json", "is a folder")),
         "--json under a file": (["--json", tmp_path / "file" / "m.json"], ("--json", "is not a folder")),
@@ -363,7 +318,7 @@ def evaluate_outputs(tmp_path: Path) -> dict[str, tuple[list, tuple[str, ...]]]:
 def test_evaluate_checks_its_outputs_before_the_evaluation_runs(tmp_path, capsys, case):
     argv, words = evaluate_outputs(tmp_path)[case]
     before = tree(tmp_path)
-    code, out, err = run(evaluate_cli.main, ["--scenarios", tmp_path / "suite.csv", *argv], capsys)
+    code, out, err = run_cli(evaluate_cli.main, ["--scenarios", tmp_path / "suite.csv", *argv], capsys)
     assert code == 2
     assert out == ""  # no table: nothing was evaluated, so no result was lost
     assert_one_line(err, *words)
@@ -376,7 +331,7 @@ def test_evaluate_refuses_a_read_only_json_folder(tmp_path, capsys):
     locked.mkdir()
     locked.chmod(0o555)
     try:
-        code, out, err = run(evaluate_cli.main, ["--json", locked / "m.json"], capsys)
+        code, out, err = run_cli(evaluate_cli.main, ["--json", locked / "m.json"], capsys)
     finally:
         locked.chmod(0o755)
     assert code == 2 and out == ""
@@ -389,8 +344,8 @@ def test_evaluate_refuses_a_checkpoint_or_binary_controller_in_one_line(tmp_path
     ctrl.write_bytes(content)
     torch.save({"model": {"w": torch.zeros(2)}}, tmp_path / "real.pt")
     for path in (ctrl, tmp_path / "real.pt"):
-        argv = ["--controller", path, "--scenarios", ROOT / "data" / "scenarios" / "canonical.csv"]
-        code, out, err = run(evaluate_cli.main, argv, capsys)
+        argv = ["--controller", path, "--scenarios", REPO / "data" / "scenarios" / "canonical.csv"]
+        code, out, err = run_cli(evaluate_cli.main, argv, capsys)
         assert code == 2 and out == ""
         assert_one_line(err, path.name)
 
@@ -400,9 +355,9 @@ def test_evaluate_refuses_a_fifo_or_folder_controller_without_opening_it(tmp_pat
     (tmp_path / "d.json").mkdir()
     for name, words in (("c.json", "FIFO"), ("d.json", "is a folder")):
         proc = subprocess.run([sys.executable, "-m", "neurofuzzy.evaluate", "--controller", str(tmp_path / name),
-                               "--scenarios", str(ROOT / "data" / "scenarios" / "canonical.csv")],
-                              capture_output=True, text=True, timeout=300, cwd=ROOT,
-                              env={**os.environ, "PYTHONPATH": str(ROOT)})  # fmt: skip
+                               "--scenarios", str(REPO / "data" / "scenarios" / "canonical.csv")],
+                              capture_output=True, text=True, timeout=300, cwd=REPO,
+                              env={**os.environ, "PYTHONPATH": str(REPO)})  # fmt: skip
         assert proc.returncode == 2 and proc.stdout == ""
         assert_one_line(proc.stderr, "--controller", name, words)
 

@@ -27,48 +27,7 @@ from neurofuzzy.learn.training import NumericalError, TrainConfig, Trainer, Trai
 from neurofuzzy.train import main
 from neurofuzzy.views.tensorboard import TensorBoardCallback
 from neurofuzzy.world.drives import load_demonstrations, split_by_drive
-from neurofuzzy.world.scenarios import TRAIN_PATH, VALIDATION_PATH, load_scenarios, save_scenarios
-from tests.test_pipeline import REPO, InterruptAt, small_config
-
-
-@pytest.fixture(scope="module")
-def small_world(six_drives_root):
-    """test_pipeline's world: six shipped drives and 12-scenario suites."""
-    root = six_drives_root
-    save_scenarios(load_scenarios(TRAIN_PATH).select(range(12)), root / "agg.csv")
-    save_scenarios(load_scenarios(VALIDATION_PATH).select(range(12)), root / "val.csv")
-    return root
-
-
-def quick_args(world, out, *extra, data=None):
-    """One epoch, no aggregation, no TensorBoard: train.py's cheapest full run on the six-drive world."""
-    return [
-        "--data", str(data or world / "demos"), "--out", str(out), "--epochs", "1", "--aggregate", "0",
-        "--validation-scenarios", str(world / "val.csv"), "--no-tensorboard", "--threads", "1", *extra,
-    ]  # fmt: skip
-
-
-def error_line(capsys) -> str:
-    """The one error line of a failed train.py (stderr may hold the run's log lines before it)."""
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    errors = [line for line in err.splitlines() if ": error: " in line]
-    assert len(errors) == 1, err
-    assert err.strip().splitlines()[-1] == errors[0]
-    return errors[0]
-
-
-def snapshot(folder):
-    """Name -> bytes of every file in ``folder`` (recursively)."""
-    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
-
-
-def strict_json(path):
-    def refuse(name):
-        raise AssertionError(f"{path} holds {name}: not JSON")
-
-    return json.loads(path.read_text(), parse_constant=refuse)
-
+from tests.support import REPO, InterruptAt, error_line, quick_args, small_config, snapshot, strict_json
 
 # --- 1. bad numbers ------------------------------------------------------------------------------------------
 
@@ -514,7 +473,6 @@ def test_a_run_holds_its_folders_lock_until_closed(small_world, tmp_path):
         RunFolderLock(out).acquire()
     first.close()
     assert not first.lock and RunFolderLock(out).acquire().held
-
 
 
 def test_a_folder_left_by_a_run_stopped_before_its_first_checkpoint_is_taken_over(small_world, tmp_path, capsys):

@@ -15,16 +15,9 @@ from neurofuzzy.world.scenarios import (
     load_scenarios,
     save_scenarios,
 )
+from tests.support import SCENARIO_HEADER, write_text
 
-HEADER = ",".join(COLUMNS)
 GOOD = "0,0,0.5,100,0,50,3,10"
-
-
-def write_csv(tmp_path, text, name="s.csv"):
-    """``text`` written to ``tmp_path / name``; returns that path."""
-    p = tmp_path / name
-    p.write_text(text)
-    return p
 
 
 def test_round_trip_is_exact(tmp_path):
@@ -37,7 +30,7 @@ def test_round_trip_is_exact(tmp_path):
 
 
 def test_optional_id_and_extra_columns(tmp_path):
-    p = write_csv(tmp_path, HEADER + ",note\n" + GOOD + ",hello\n" + GOOD + ",x\n")
+    p = write_text(tmp_path, SCENARIO_HEADER + ",note\n" + GOOD + ",hello\n" + GOOD + ",x\n")
     s = load_scenarios(p)
     assert s.ids == ["row1", "row2"] and len(s) == 2
     assert s.obstacle_y.dtype == torch.float64 and s.obstacle_y.tolist() == [3.0, 3.0]
@@ -46,18 +39,18 @@ def test_optional_id_and_extra_columns(tmp_path):
 @pytest.mark.parametrize(
     ("text", "row", "column", "words"),
     [
-        (HEADER.replace(",obstacle_r", "") + "\n0,0,0,100,0,50,3\n", None, "obstacle_r", "missing column"),
-        (HEADER + "\n" + GOOD + "\n0,0,nan,100,0,50,3,10\n", 2, "start_theta", "finite"),
-        (HEADER + "\n0,zero,0,100,0,50,3,10\n", 1, "start_y", "number"),
-        (HEADER + "\n0,0,0,100,0,50,3,\n", 1, "obstacle_r", "number"),
-        (HEADER + "\n" + GOOD + "\n" + GOOD + "\n0,0,0,100,0,50,3,0\n", 3, "obstacle_r", "radius > 0"),
-        (HEADER + "\n0,0,0,100,0,50,3,-2\n", 1, "obstacle_r", "radius > 0"),
-        (HEADER + "\n0,0,0,100,0,3,1,5\n", 1, "obstacle_r", "covers the start"),
-        (HEADER + "\n" + GOOD + "\n0,0,0,100,0,98,0,4\n", 2, "obstacle_r", "covers the goal"),
+        (SCENARIO_HEADER.replace(",obstacle_r", "") + "\n0,0,0,100,0,50,3\n", None, "obstacle_r", "missing column"),
+        (SCENARIO_HEADER + "\n" + GOOD + "\n0,0,nan,100,0,50,3,10\n", 2, "start_theta", "finite"),
+        (SCENARIO_HEADER + "\n0,zero,0,100,0,50,3,10\n", 1, "start_y", "number"),
+        (SCENARIO_HEADER + "\n0,0,0,100,0,50,3,\n", 1, "obstacle_r", "number"),
+        (SCENARIO_HEADER + "\n" + GOOD + "\n" + GOOD + "\n0,0,0,100,0,50,3,0\n", 3, "obstacle_r", "radius > 0"),
+        (SCENARIO_HEADER + "\n0,0,0,100,0,50,3,-2\n", 1, "obstacle_r", "radius > 0"),
+        (SCENARIO_HEADER + "\n0,0,0,100,0,3,1,5\n", 1, "obstacle_r", "covers the start"),
+        (SCENARIO_HEADER + "\n" + GOOD + "\n0,0,0,100,0,98,0,4\n", 2, "obstacle_r", "covers the goal"),
     ],
 )
 def test_bad_files_name_file_row_and_column(tmp_path, text, row, column, words):
-    p = write_csv(tmp_path, text, "bad.csv")
+    p = write_text(tmp_path, text, "bad.csv")
     with pytest.raises(ScenarioFileError) as e:
         load_scenarios(p)
     msg = str(e.value)

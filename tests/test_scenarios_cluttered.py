@@ -19,7 +19,8 @@ from neurofuzzy.world.scenarios import (
     save_scenarios,
 )
 from neurofuzzy.world.tangent_graph import _segment_blocked
-from tests.test_scenarios import HEADER, write_csv
+from tests.support import SCENARIO_HEADER as HEADER
+from tests.support import write_text
 
 GROUP = ",obstacle2_x,obstacle2_y,obstacle2_r"
 
@@ -67,7 +68,7 @@ def test_todays_files_load_as_one_obstacle():
 )
 def test_bad_groups_name_file_row_and_column(tmp_path, text, row, column, words):
     with pytest.raises(ScenarioFileError) as e:
-        load_scenarios(write_csv(tmp_path, text, "bad.csv"))
+        load_scenarios(write_text(tmp_path, text, "bad.csv"))
     msg = str(e.value)
     assert "bad.csv" in msg and words in msg and repr(column) in msg
     assert e.value.row == row and e.value.column == column

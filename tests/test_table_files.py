@@ -2,7 +2,7 @@
 
 from neurofuzzy.world.drives import read_drive
 from neurofuzzy.world.scenarios import TEST_PATH, load_scenarios, save_scenarios
-from tests.test_reliability_data import DEMO
+from tests.support import DEMO
 
 
 def windows(data: bytes) -> bytes:

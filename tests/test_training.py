@@ -13,7 +13,7 @@ from neurofuzzy.learn.training import (
     evaluate_loss,
     least_squares_singletons,
 )
-from tests.test_equations import mapping_samples
+from tests.support import mapping_samples
 
 
 def data(n=600, seed=1, weights=False):

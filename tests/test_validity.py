@@ -18,7 +18,7 @@ from neurofuzzy.export.fll import write_fll, write_layer_fll
 from neurofuzzy.export.onnx import to_onnx
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, build_controller, load_controller, save_controller
 from neurofuzzy.fuzzy.validity import InvalidLayerError, check_layer
-from tests.test_layer_variants import make_layer
+from tests.support import make_layer
 
 ROOT = Path(__file__).resolve().parents[1]
 
