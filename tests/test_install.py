@@ -186,12 +186,19 @@ def test_installed_train_help_export_and_a_tuned_run_with_the_core_alone(core, t
     proc = _run(env_dir, env, ["neurofuzzy-export", "shipped:paper_controller.json", "--onnx", "c.onnx"], tmp_path)
     assert proc.returncode == 2 and not (tmp_path / "c.onnx").exists()
     assert len(proc.stderr.strip().splitlines()) == 1 and "pip install 'neurofuzzy[onnx]'" in proc.stderr
-    # CMA-ES tuning is part of the core pipeline (cmaes is a core dependency).
+    # CMA-ES tuning is part of the core pipeline (cmaes is a core dependency): one generation of two candidates,
+    # validated (and safety-tuned if need be) on four shipped scenarios instead of the 900 of the default suites.
+    for name in ("validation", "train"):
+        lines = (ROOT / "data" / "scenarios" / f"{name}.csv").read_text().splitlines()[:5]
+        (tmp_path / f"{name}-4.csv").write_text("\n".join(lines) + "\n")
     proc = _run(env_dir, env, ["neurofuzzy-train", "--out", "run", "--epochs", "1", "--aggregate", "0",
-                               "--tune", "cmaes", "--tune-generations", "1", "--tune-subset", "4",
-                               "--no-tensorboard", "--threads", "1"], tmp_path, timeout=600)  # fmt: skip
+                               "--tune", "cmaes", "--tune-generations", "1", "--tune-population", "2",
+                               "--tune-subset", "4", "--validation-scenarios", "validation-4.csv",
+                               "--tune-scenarios", "train-4.csv", "--no-tensorboard", "--threads", "1"],
+                tmp_path, timeout=600)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["tuning"]
+    tuning = json.loads((tmp_path / "run" / "metrics.json").read_text())["tuning"]
+    assert tuning["generations"] == 1 and tuning["parameters"] == 41
 
 
 EXTRA_SMOKE = {

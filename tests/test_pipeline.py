@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -10,9 +11,11 @@ import time
 import pytest
 import torch
 
+from neurofuzzy.evaluate import main as evaluate_main
 from neurofuzzy.fuzzy.controller_file import load_controller
 from neurofuzzy.learn.pipeline import TrainingRun
-from tests.support import REPO, InterruptAt, small_config
+from neurofuzzy.train import main
+from tests.support import REPO, InterruptAt, run_cli, small_config
 
 
 def small_args(world, out, *extra):
@@ -27,10 +30,16 @@ def run_script(*args, **kw):
     return subprocess.run([sys.executable, *args], cwd=REPO, capture_output=True, text=True, timeout=600, **kw)
 
 
+@pytest.fixture(scope="module")
+def trained(small_world, tmp_path_factory):
+    """``train.py`` (a child process, stderr a pipe) run once on the small world: (its folder, the process)."""
+    out = tmp_path_factory.mktemp("trained") / "run"
+    return out, run_script("train.py", *small_args(small_world, out))
+
+
 @pytest.mark.slow
-def test_train_then_evaluate_end_to_end(small_world, tmp_path):
-    out = tmp_path / "run"
-    proc = run_script("train.py", *small_args(small_world, out))
+def test_train_then_evaluate_end_to_end(small_world, trained, tmp_path, capsys):
+    out, proc = trained
     assert proc.returncode == 0, proc.stderr
     for name in ("checkpoint.pt", "controller.json", "metrics.json", "config.json", "train.log",
                  "rules.md", "rules.csv", "controller.fis", "controller.fll"):  # fmt: skip
@@ -53,9 +62,9 @@ def test_train_then_evaluate_end_to_end(small_world, tmp_path):
     assert not torch.equal(tuned.singletons, load_controller(REPO / "data" / "paper_controller.json").singletons)
 
     report = tmp_path / "eval.json"
-    proc = run_script("evaluate.py", "--controller", str(out / "controller.json"),
-                      "--scenarios", str(small_world / "val.csv"), "--json", str(report))  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
+    argv = ["--controller", out / "controller.json", "--scenarios", small_world / "val.csv", "--json", report]
+    code, _, err = run_cli(evaluate_main, argv, capsys)
+    assert code == 0, err
     row = json.loads(report.read_text())
     assert row["n"] == 12
     # evaluate.py on the validation suite agrees with the run's own closed-loop "after" figures.
@@ -71,11 +80,26 @@ def test_refuses_to_overwrite_a_run(small_world, tmp_path):
         TrainingRun.from_config(small_config(small_world, out))
 
 
+@pytest.fixture(scope="module")
+def whole_runs(small_world, tmp_path_factory):
+    """method -> the folder of an uninterrupted in-process run (made once per method and torch thread count: the
+    result bits depend on the threads)."""
+    made = {}
+
+    def whole(method):
+        key = (method, torch.get_num_threads())
+        if key not in made:
+            made[key] = tmp_path_factory.mktemp(f"whole-{method}") / "run"
+            TrainingRun.from_config(small_config(small_world, made[key], method=method)).run()
+        return made[key]
+
+    return whole
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("method, stop_epoch", [("autograd", 2), ("autograd", 5), ("manual", 4)])
-def test_interrupt_and_resume_gives_the_same_controller(small_world, tmp_path, method, stop_epoch):
-    whole = tmp_path / "whole"
-    TrainingRun.from_config(small_config(small_world, whole, method=method)).run()
+def test_interrupt_and_resume_gives_the_same_controller(small_world, tmp_path, method, stop_epoch, whole_runs):
+    whole = whole_runs(method)
 
     cut = tmp_path / "cut"
     with pytest.raises(KeyboardInterrupt):
@@ -91,14 +115,14 @@ def test_interrupt_and_resume_gives_the_same_controller(small_world, tmp_path, m
 
 @pytest.mark.slow
 @pytest.mark.skipif(os.name != "posix", reason="SIGINT to a child process")
-def test_ctrl_c_leaves_a_checkpoint_and_resume_finishes(small_world, tmp_path):
-    whole = tmp_path / "whole"
-    assert run_script("train.py", *small_args(small_world, whole, "--epochs", "6")).returncode == 0
+def test_ctrl_c_leaves_a_checkpoint_and_resume_finishes(small_world, trained, tmp_path):
+    whole, whole_proc = trained  # train.py with the same options, not interrupted
+    assert whole_proc.returncode == 0, whole_proc.stderr
 
     cut = tmp_path / "cut"
     # A child started from a background job inherits SIGINT ignored, and Python then installs no
     # KeyboardInterrupt handler: give it the default disposition, as a terminal's Ctrl-C finds it.
-    proc = subprocess.Popen([sys.executable, "train.py", *small_args(small_world, cut, "--epochs", "6")], cwd=REPO,
+    proc = subprocess.Popen([sys.executable, "train.py", *small_args(small_world, cut)], cwd=REPO,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
     deadline = time.monotonic() + 300
@@ -128,21 +152,27 @@ def test_ctrl_c_leaves_a_checkpoint_and_resume_finishes(small_world, tmp_path):
         (["--method", "autograd", "--epochs", "-1"], "epochs"),
     ],
 )
-def test_bad_input_is_a_clear_error_and_writes_nothing(tmp_path, args, message):
+def test_bad_input_is_a_clear_error_and_writes_nothing(tmp_path, capsys, args, message):
     out = tmp_path / "run"
-    proc = run_script("train.py", "--out", str(out), *args)
-    assert proc.returncode == 2
-    assert message in proc.stderr and "Traceback" not in proc.stderr
+    code, _, err = run_cli(main, ["--out", out, *args], capsys)
+    assert code == 2
+    assert message in err and "Traceback" not in err
     assert not out.exists()
 
 
-@pytest.fixture
-def interrupted(small_world, tmp_path):
-    """A run stopped (as by Ctrl-C) after global epoch 2, in round 0."""
-    cut = tmp_path / "cut"
+@pytest.fixture(scope="module")
+def interrupted_once(small_world, tmp_path_factory):
+    """A run stopped (as by Ctrl-C) after global epoch 2, in round 0 (made once per module)."""
+    cut = tmp_path_factory.mktemp("interrupted") / "cut"
     with pytest.raises(KeyboardInterrupt):
         TrainingRun.from_config(small_config(small_world, cut), [InterruptAt(2)]).run()
     return cut
+
+
+@pytest.fixture
+def interrupted(interrupted_once, tmp_path):
+    """A copy of that stopped run's folder for one test (--resume takes the folder it is given as --out)."""
+    return shutil.copytree(interrupted_once, tmp_path / "cut")
 
 
 @pytest.mark.parametrize(
@@ -156,11 +186,11 @@ def interrupted(small_world, tmp_path):
         (["--lr", "inf"], "--lr: must be a finite number, got inf"),
     ],
 )
-def test_resume_refuses_an_option_that_would_change_the_result(interrupted, args, message):
+def test_resume_refuses_an_option_that_would_change_the_result(interrupted, capsys, args, message):
     before = (interrupted / "checkpoint.pt").read_bytes()
-    proc = run_script("train.py", "--resume", "--out", str(interrupted), *args)
-    assert proc.returncode == 2, proc.stderr
-    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    code, _, err = run_cli(main, ["--resume", "--out", interrupted, *args], capsys)
+    assert code == 2, err
+    assert message in err and len(err.strip().splitlines()) == 1
     assert (interrupted / "checkpoint.pt").read_bytes() == before and not (interrupted / "controller.json").exists()
 
 
@@ -170,10 +200,10 @@ def test_resume_accepts_the_saved_value_again(interrupted, small_world):
 
 
 @pytest.mark.slow
-def test_resume_with_more_epochs_applies_them_and_says_so(interrupted):
-    proc = run_script("train.py", "--resume", "--out", str(interrupted), "--epochs", "5")
-    assert proc.returncode == 0, proc.stderr
-    assert "resume: --epochs 5 (was 3) from round 0, phase fit on" in proc.stderr
+def test_resume_with_more_epochs_applies_them_and_says_so(interrupted, capsys):
+    code, _, err = run_cli(main, ["--resume", "--out", interrupted, "--epochs", "5"], capsys)
+    assert code == 0, err
+    assert "resume: --epochs 5 (was 3) from round 0, phase fit on" in err
     ckpt = torch.load(interrupted / "checkpoint.pt", weights_only=True)
     assert ckpt["run_config"]["train"]["epochs"] == 5
     assert ckpt["trainer"]["trainer"]["global_epoch"] == 10  # both fits ran 5 epochs (patience 4 cannot stop sooner)
@@ -181,5 +211,5 @@ def test_resume_with_more_epochs_applies_them_and_says_so(interrupted):
     metrics = json.loads((interrupted / "metrics.json").read_text())
     assert metrics["changed_on_resume"] == ["--epochs 5 (was 3) from round 0, phase fit on"]
 
-    again = run_script("train.py", "--resume", "--out", str(interrupted), "--epochs", "6")
-    assert again.returncode == 2 and "has finished; start a new run to train longer" in again.stderr
+    code, _, err = run_cli(main, ["--resume", "--out", interrupted, "--epochs", "6"], capsys)
+    assert code == 2 and "has finished; start a new run to train longer" in err
