@@ -4,13 +4,11 @@ gives one line, also from ``python -m neurofuzzy.evaluate`` (exit 2)."""
 
 import json
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 import torch
 
+from neurofuzzy.evaluate import main as evaluate_main
 from neurofuzzy.export import export_all
 from neurofuzzy.export.__main__ import main as export_main
 from neurofuzzy.export.fis import write_fis, write_layer_fis
@@ -18,9 +16,7 @@ from neurofuzzy.export.fll import write_fll, write_layer_fll
 from neurofuzzy.export.onnx import to_onnx
 from neurofuzzy.fuzzy.controller_file import ControllerFileError, build_controller, load_controller, save_controller
 from neurofuzzy.fuzzy.validity import InvalidLayerError, check_layer
-from tests.support import make_layer
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests.support import make_layer, run_cli
 
 
 def shared_doc(tmp_path) -> dict:
@@ -160,14 +156,12 @@ def test_files_that_are_not_controller_json_give_one_line(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["checkpoint.pt", "random.bin", "empty.json", "list.json"])
-def test_evaluate_with_a_checkpoint_or_binary_controller_exits_2_in_one_line(tmp_path, name):
+def test_evaluate_with_a_checkpoint_or_binary_controller_exits_2_in_one_line(tmp_path, capsys, name):
+    """In-process (``python -m neurofuzzy.evaluate`` as a child refusing a controller: test_reliability_data)."""
     match = not_controllers(tmp_path)[name]
-    proc = subprocess.run(
-        [sys.executable, "-m", "neurofuzzy.evaluate", "--controller", str(tmp_path / name)],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    err = proc.stderr.strip()
-    assert proc.returncode == 2, proc.stderr
+    code, out, err = run_cli(evaluate_main, ["--controller", tmp_path / name], capsys)
+    err = err.strip()
+    assert code == 2, err
     assert len(err.splitlines()) == 1 and "Traceback" not in err, err
     assert re.search(match, err) and str(tmp_path / name) in err
-    assert proc.stdout == ""
+    assert out == ""
