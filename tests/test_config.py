@@ -3,8 +3,6 @@
 import json
 import math
 import re
-import subprocess
-import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,14 +21,11 @@ from neurofuzzy.settings import (
     settings,
     to_dict,
 )
-from neurofuzzy.train import build_parser
+from neurofuzzy.train import build_parser, main
 from neurofuzzy.world.navigation import RobotConfig
+from tests.support import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def run_train(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, "train.py", *args], cwd=cwd, capture_output=True, text=True, timeout=300)
 
 
 def test_one_default_per_setting():
@@ -133,10 +128,10 @@ def test_readme_option_table_is_the_configs():
         (["--device", "nonsense"], "--device: not a torch device"),
     ],
 )
-def test_bad_options_exit_2_naming_the_option_and_write_nothing(tmp_path, args, message):
+def test_bad_options_exit_2_naming_the_option_and_write_nothing(tmp_path, capsys, args, message):
     out = tmp_path / "run"
-    proc = run_train("--out", str(out), *args)
-    assert proc.returncode == 2, proc.stderr
-    assert message in proc.stderr and "Traceback" not in proc.stderr
-    assert len(proc.stderr.strip().splitlines()) == 1
+    code, _, err = run_cli(main, ["--out", out, *args], capsys)
+    assert code == 2, err
+    assert message in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
     assert not out.exists()
