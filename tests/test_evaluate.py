@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from neurofuzzy.evaluate import evaluate
+from neurofuzzy.evaluate import evaluate, main
 from neurofuzzy.export import export_all
 from neurofuzzy.export.fis import write_layer_fis
 from neurofuzzy.fuzzy.controller_file import paper_controller, save_controller
@@ -15,6 +15,7 @@ from neurofuzzy.world.evaluation import evaluate_controller, format_table, run_c
 from neurofuzzy.world.metrics import METRIC_KEYS
 from neurofuzzy.world.scenarios import canonical_scenario, generate_scenarios, save_scenarios
 from neurofuzzy.world.simulator import simulate
+from tests.support import run_cli
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -84,43 +85,37 @@ def test_cli_several_controllers_make_a_list(tmp_path):
     assert proc.stdout.count("\n") >= 4  # header, rule, two rows
 
 
-def test_cli_bad_scenario_file_is_refused(tmp_path):
+def test_cli_bad_scenario_file_is_refused(tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("start_x,start_y\n1,2\n")
-    proc = subprocess.run(
-        [sys.executable, "evaluate.py", "--scenarios", str(bad)], cwd=ROOT, capture_output=True, text=True
-    )
-    assert proc.returncode == 2 and "bad.csv" in proc.stderr and "missing column" in proc.stderr
-    assert "Traceback" not in proc.stderr
+    code, _, err = run_cli(main, ["--scenarios", bad], capsys)
+    assert code == 2 and "bad.csv" in err and "missing column" in err
+    assert "Traceback" not in err
 
 
-def test_paper_flag_writes_the_figures(tmp_path):
+def test_paper_flag_writes_the_figures(tmp_path, capsys):
 
     tuned = paper_controller(dtype=torch.float64)
     with torch.no_grad():
         tuned.singletons.mul_(0.8)
     save_controller(tuned, tmp_path / "tuned.json")
-    proc = subprocess.run(
-        [sys.executable, "evaluate.py", "--paper", "--controller", str(tmp_path / "tuned.json"),
-         "--out", str(tmp_path / "figs")],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
+    argv = ["--paper", "--controller", tmp_path / "tuned.json", "--out", tmp_path / "figs"]
+    code, _, err = run_cli(main, argv, capsys)
+    assert code == 0, err
     names = {p.name for p in (tmp_path / "figs").iterdir()}
     for fig in ("fig07_before_training.png", "fig08_training_drive.png", "fig09_after_training.png",
                 "fig10_memberships_d_obs.png", "fig11_memberships_theta_obs.png", "fig12_singletons.png"):  # fmt: skip
         assert fig in names
 
 
-def test_cli_takes_the_robot_options_of_train(tmp_path):
+def test_cli_takes_the_robot_options_of_train(tmp_path, capsys):
     suite = tmp_path / "suite.csv"
     save_scenarios(generate_scenarios(3, seed=2), suite)
     slow, fast = (evaluate(["--scenarios", str(suite), "--robot-speed", v])[0] for v in ("1.0", "2.0"))
     assert fast["success_rate"] == slow["success_rate"] == 1.0
     assert fast["steering_effort"] != slow["steering_effort"]  # the faster robot drove a different path
-    proc = subprocess.run([sys.executable, "evaluate.py", "--robot-radius", "-1"], cwd=ROOT, capture_output=True,
-                          text=True)  # fmt: skip
-    assert proc.returncode == 2 and "--robot-radius: must be >= 0, got -1.0" in proc.stderr
+    code, _, err = run_cli(main, ["--robot-radius", "-1"], capsys)
+    assert code == 2 and "--robot-radius: must be >= 0, got -1.0" in err
 
 
 def test_a_fis_controller_drives_as_its_json(tmp_path):
