@@ -5,9 +5,14 @@ from pathlib import Path
 import matplotlib
 import pytest
 import torch
+from hypothesis import settings
 
 matplotlib.use("Agg")
 torch.set_num_threads(min(2, os.cpu_count() or 1))
+# No per-example deadline: on a loaded or slow machine a deadline fails tests that are only slow. The number of
+# examples stays each test's own (100 where it sets none).
+settings.register_profile("neurofuzzy", deadline=None)
+settings.load_profile("neurofuzzy")
 
 DEMOS = Path(__file__).resolve().parents[1] / "data" / "demos"
 
