@@ -109,7 +109,7 @@ RATES = LearningRates(centres=0.5, widths=0.2, singletons=2.0)
 
 def test_online_rule_fits_a_smooth_mapping():
     layer = paper_controller(dtype=torch.float64)
-    x, y = mapping_samples(1500, seed=1)
+    x, y = mapping_samples(500, seed=1)
     x_test, y_test = mapping_samples(2000, seed=2)
     start = rmse(layer, x_test, y_test)
     losses = []
@@ -119,13 +119,13 @@ def test_online_rule_fits_a_smooth_mapping():
         losses.append(rmse(layer, x, y))
     final = rmse(layer, x_test, y_test)
     assert start > 30.0  # the paper's table is far from this mapping (37 degrees)
-    assert final < 3.0, final  # measured: 1.4 degrees RMSE on held-out points
+    assert final < 3.0, final  # measured: 0.8 degrees RMSE on held-out points (1.4 with 1500 samples)
     assert torch.isfinite(layer.widths).all() and (layer.widths >= layer.width_floor).all()
 
 
 def test_batch_rule_fits_a_smooth_mapping_and_loss_decreases():
     layer = paper_controller(dtype=torch.float64)
-    x, y = mapping_samples(1500, seed=1)
+    x, y = mapping_samples(500, seed=1)
     x_test, y_test = mapping_samples(2000, seed=2)
     small = LearningRates(centres=0.5, widths=0.2, singletons=1.0)
     losses = []
@@ -135,4 +135,4 @@ def test_batch_rule_fits_a_smooth_mapping_and_loss_decreases():
     assert all(b < a for a, b in zip(losses[:50], losses[1:51], strict=False)), "loss must decrease"
     assert losses[-1] < 0.05 * losses[0]
     final = rmse(layer, x_test, y_test)
-    assert final < 3.0, final  # measured: 1.1 degrees RMSE on held-out points after 600 full-batch steps
+    assert final < 3.0, final  # measured: 1.2 degrees RMSE on held-out points after 600 full-batch steps

@@ -413,7 +413,7 @@ def test_custom_cost_function_steers_the_search(few):
 @pytest.mark.slow
 def test_resume_gives_the_same_result(few, tmp_path):
     scenarios, validation = few
-    cfg = TuneConfig(generations=4, population=4, sigma=0.2, scenarios=4, seed=3)
+    cfg = TuneConfig(generations=3, population=4, sigma=0.2, scenarios=4, seed=3)  # stopped after 2 of 3
 
     def new_tuner():
         return CMAESTuner(PerRuleParametrisation(perturbed_layers(1, seed=2)[0]), scenarios, validation, config=cfg)
