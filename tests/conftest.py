@@ -1,4 +1,3 @@
-import os
 import shutil
 from pathlib import Path
 
@@ -8,7 +7,9 @@ import torch
 from hypothesis import settings
 
 matplotlib.use("Agg")
-torch.set_num_threads(min(2, os.cpu_count() or 1))
+# One torch thread: the suite's tensors are small, where a second thread only adds synchronisation (measured 5-10x
+# slower per test on a loaded 2-core machine); a test about threads sets its own.
+torch.set_num_threads(1)
 # No per-example deadline: on a loaded or slow machine a deadline fails tests that are only slow. The number of
 # examples stays each test's own (100 where it sets none).
 settings.register_profile("neurofuzzy", deadline=None)

@@ -111,8 +111,8 @@ def test_sample_weight_pulls_the_fit_towards_the_heavy_rows():
 
 def test_random_state_threads_and_pickling():
     X, y = data(150, 5)
-    a = ANFISRegressor(epochs=5, random_state=3, n_threads=1)
     threads = torch.get_num_threads()
+    a = ANFISRegressor(epochs=5, random_state=3, n_threads=2 if threads == 1 else 1)  # not the current count
     a.fit(X, y)
     assert torch.get_num_threads() == threads  # restored after the fit
     b = ANFISRegressor(epochs=5, random_state=3).fit(X, y)
