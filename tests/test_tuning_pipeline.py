@@ -45,8 +45,7 @@ def config(world, out, aggregate=0, tune="cmaes", terms="shared"):
     )  # fmt: skip
 
 
-@pytest.fixture
-def no_expert(monkeypatch):
+def refuse_the_expert(monkeypatch):
     """Every way of asking the scripted expert raises."""
 
     def refuse(*args, **kwargs):
@@ -59,18 +58,40 @@ def no_expert(monkeypatch):
     monkeypatch.setattr("neurofuzzy.learn.aggregation.label_trajectory", refuse)
 
 
+@pytest.fixture
+def no_expert(monkeypatch):
+    refuse_the_expert(monkeypatch)
+
+
+@pytest.fixture(scope="module")
+def tuned_runs(small_world, tmp_path_factory):
+    """terms -> (the run, its metrics, its folder) of ``config(terms=terms)`` (--aggregate 0, --tune cmaes) run with
+    the expert refused; each layout's run is made once and shared."""
+    made = {}
+
+    def tuned(terms):
+        if terms not in made:
+            out = tmp_path_factory.mktemp(f"tuned-{terms}") / "run"
+            with pytest.MonkeyPatch.context() as monkeypatch:
+                refuse_the_expert(monkeypatch)
+                run = TrainingRun.from_config(config(small_world, out, terms=terms))
+                made[terms] = run, run.run(), out
+        return made[terms]
+
+    return tuned
+
+
 @pytest.mark.parametrize("terms, dim", [("shared", 41), ("per-rule", 105)])
-def test_aggregate_0_tune_cmaes_never_calls_the_expert(small_world, tmp_path, no_expert, terms, dim):
-    run = TrainingRun.from_config(config(small_world, tmp_path / "run", terms=terms))
-    metrics = run.run()
+def test_aggregate_0_tune_cmaes_never_calls_the_expert(tuned_runs, terms, dim):
+    run, metrics, out = tuned_runs(terms)
     assert metrics["expert_labels"] == 0 and metrics["tuning"]["parameters"] == dim
     if terms == "shared":
         assert run.layer.constraint_violations() == []
     assert metrics["tuning"]["generations"] == 3
     assert metrics["after"]["closed_loop"]["spl"] == metrics["tuning"]["spl"]
-    saved = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    saved = json.loads((out / "metrics.json").read_text())
     assert saved["expert_labels"] == 0 and saved["tuning"]["stopped"] == "3 generations"
-    ckpt = torch.load(tmp_path / "run" / "checkpoint.pt", weights_only=True)
+    ckpt = torch.load(out / "checkpoint.pt", weights_only=True)
     assert ckpt["run"]["phase"] == "done" and ckpt["run"]["tuner"]["state"]["generation"] == 3
 
 
@@ -100,9 +121,8 @@ class InterruptAt:
 
 
 @pytest.mark.slow
-def test_interrupted_tuning_resumes_to_the_same_controller(small_world, tmp_path):
-    straight = TrainingRun.from_config(config(small_world, tmp_path / "straight"))
-    expected = straight.run()
+def test_interrupted_tuning_resumes_to_the_same_controller(small_world, tmp_path, tuned_runs):
+    straight, expected, _ = tuned_runs("shared")  # the same run, not interrupted
 
     interrupted = TrainingRun.from_config(config(small_world, tmp_path / "cut"))
     # the phase's checkpoint saver comes before the run's callbacks (a generation is logged once it is saved):
