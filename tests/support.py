@@ -4,7 +4,7 @@ test module (fixtures shared by several modules are in conftest.py).
 - command lines run in-process and what they leave: ``run_cli``, ``assert_one_line``, ``error_line``, ``tree``,
   ``snapshot``, ``strict_json``;
 - data files: ``DEMO``, ``demo_frame``, ``SCENARIO_HEADER`` and ``ID_HEADER`` (with the id column),
-  ``GOOD_ROW``, ``write_text``;
+  ``GOOD_ROW``, ``write_text``, ``bad_scenario_files``;
 - the six-drive training run (the ``small_world`` fixture): ``small_config``, ``quick_args``, ``InterruptAt``;
 - layers: ``random_layer``, ``make_layer`` / ``VARIANTS``, ``central_difference``, ``mapping_samples``;
 - exports checked by external tools: ``missing_tool``, ``trained_like``, ``trained_on_demos``, ``random_inputs``,
@@ -113,6 +113,36 @@ def write_text(tmp_path: Path, text: str, name: str = "s.csv") -> Path:
     path = tmp_path / name
     path.write_text(text)
     return path
+
+
+def bad_scenario_files(tmp_path: Path) -> dict[str, tuple[Path, tuple[str, ...]]]:
+    """name -> (path, words its one-line message must hold)."""
+    (tmp_path / "folder.csv").mkdir()
+    os.mkfifo(tmp_path / "fifo.csv")
+    (tmp_path / "binary.csv").write_bytes(bytes(range(256)) * 4)
+    (tmp_path / "checkpoint.pt").write_bytes(b"PK\x03\x04" + bytes(200))
+    files = {
+        "missing": (tmp_path / "missing.csv", ("missing.csv", "does not exist")),
+        "folder": (tmp_path / "folder.csv", ("folder.csv", "is a folder")),
+        "fifo": (tmp_path / "fifo.csv", ("fifo.csv", "FIFO")),
+        "binary": (tmp_path / "binary.csv", ("binary.csv", "not a UTF-8 text file")),
+        "columns": (write_text(tmp_path, "id,start_x\na,0\n", "cols.csv"), ("cols.csv", "missing column")),
+        "number": (write_text(tmp_path, f"{ID_HEADER}\na,0,zero,0,100,0,50,2,10\n", "num.csv"),
+                   ("num.csv", "row 1", "'start_y'", "expected a number")),
+        "semicolon": (write_text(tmp_path, ID_HEADER.replace(",", ";") + "\n", "semi.csv"),
+                      ("semi.csv", "read as one field")),
+        "huge": (write_text(tmp_path, f"{ID_HEADER}\na,1e300,0,0,100,0,50,2,10\n", "huge.csv"),
+                 ("huge.csv", "'start_x'", "beyond any workspace")),
+        "degrees": (write_text(tmp_path, f"{ID_HEADER}\na,0,0,45,100,0,50,2,10\n", "deg.csv"),
+                    ("deg.csv", "'start_theta'", "degrees")),
+        "duplicate": (write_text(tmp_path, f"{ID_HEADER}\na,{GOOD_ROW}\na,{GOOD_ROW}\n", "dup.csv"),
+                      ("dup.csv", "row 2", "row 1")),
+        "start at goal": (write_text(tmp_path, f"{ID_HEADER}\na,5,5,0,5,5,50,2,10\n", "sg.csv"),
+                          ("sg.csv", "row 1", "the goal is the start")),
+        "header only": (write_text(tmp_path, ID_HEADER + "\n", "empty.csv"), ("empty.csv", "no scenarios")),
+        "checkpoint": (tmp_path / "checkpoint.pt", ("checkpoint.pt",)),
+    }  # fmt: skip
+    return files
 
 
 # --- the six-drive training run (conftest.small_world) -----------------------------------------------------------

@@ -5,13 +5,17 @@ fine), and what is (not) on disk."""
 import errno
 import os
 import stat
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from neurofuzzy import evaluate as evaluate_cli
 from neurofuzzy.fuzzy.controller_file import save_controller
-from tests.support import GOOD_ROW, ID_HEADER, assert_one_line, run_cli, tree, write_text
+from tests.support import GOOD_ROW, ID_HEADER, REPO, assert_one_line, bad_scenario_files, run_cli, tree, write_text
 
 
 @pytest.fixture
@@ -102,3 +106,95 @@ def test_a_three_input_estimator_is_one_line_saying_what_the_robot_needs(tmp_pat
     assert code == 2 and out == ""
     assert_one_line(err, f"{tmp_path / 'est.json'}: inputs: the controller has 3 inputs where the robot's needs 2 "
                     "(theta_obs deg, d_obs units)")  # fmt: skip
+
+
+# --- names from files, bad scenario files and controllers (issue 15) ---------------------------------------
+
+
+def test_evaluate_plots_stay_inside_plots_and_never_share_a_file(tmp_path, capsys, monkeypatch):
+    work = tmp_path / "a" / "b"
+    work.mkdir(parents=True)
+    suite = write_text(tmp_path, f"{ID_HEADER}\n../../../x,{GOOD_ROW}\ncanonical,{GOOD_ROW.replace(',2,', ',-2,')}\n")
+    monkeypatch.chdir(work)
+    before = tree(tmp_path)
+    code, _, _ = run_cli(evaluate_cli.main, ["--scenarios", suite, "--plots", "figs", "--n-plots", "2"], capsys)
+    assert code == 0
+    new = sorted(set(tree(tmp_path)) - set(before))
+    assert new == ["a/b/figs/workspace_canonical-2.png", "a/b/figs/workspace_canonical.png",
+                   "a/b/figs/workspace_x.png"]  # fmt: skip
+
+
+@pytest.mark.parametrize("case", ["fifo", "binary", "duplicate", "start at goal"])
+def test_any_bad_scenario_file_given_to_evaluate_is_one_line(tmp_path, capsys, case):
+    path, words = bad_scenario_files(tmp_path)[case]
+    code, out, err = run_cli(evaluate_cli.main, ["--scenarios", path], capsys)
+    assert code == 2 and out == ""
+    assert_one_line(err, *words)
+
+
+def evaluate_outputs(tmp_path: Path) -> dict[str, tuple[list, tuple[str, ...]]]:
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    (tmp_path / "file").write_text("x")
+    suite = write_text(tmp_path, f"{ID_HEADER}\na,{GOOD_ROW}\n", "suite.csv")
+    return {
+        "--json folder": (["--json", folder], ("--json", "is a folder")),
+        "--json under a file": (["--json", tmp_path / "file" / "m.json"], ("--json", "is not a folder")),
+        "--json folder name": (["--json", f"{tmp_path}/new/"], ("--json", "names a folder")),
+        "--per-scenario folder": (["--per-scenario", folder], ("--per-scenario", "is a folder")),
+        "--plots file": (["--plots", tmp_path / "file"], ("--plots", "is not a folder")),
+        "--plots under a file": (["--plots", tmp_path / "file" / "figs"], ("--plots", "is not a folder")),
+        "--json is the input": (["--json", suite], ("--json", "is also an input")),
+        "--paper --out file": (["--paper", "--out", tmp_path / "file"], ("--out", "is not a folder")),
+    }
+
+
+@pytest.mark.parametrize("case", ["--json folder", "--json under a file", "--json folder name", "--per-scenario folder",
+                                  "--plots file", "--plots under a file", "--json is the input",
+                                  "--paper --out file"])  # fmt: skip
+def test_evaluate_checks_its_outputs_before_the_evaluation_runs(tmp_path, capsys, case):
+    argv, words = evaluate_outputs(tmp_path)[case]
+    before = tree(tmp_path)
+    code, out, err = run_cli(evaluate_cli.main, ["--scenarios", tmp_path / "suite.csv", *argv], capsys)
+    assert code == 2
+    assert out == ""  # no table: nothing was evaluated, so no result was lost
+    assert_one_line(err, *words)
+    assert tree(tmp_path) == before
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into a read-only folder")
+def test_evaluate_refuses_a_read_only_json_folder(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o555)
+    try:
+        code, out, err = run_cli(evaluate_cli.main, ["--json", locked / "m.json"], capsys)
+    finally:
+        locked.chmod(0o755)
+    assert code == 2 and out == ""
+    assert_one_line(err, "--json", "not writable")
+
+
+@pytest.mark.parametrize("content", [b"\x80\x02}q\x00(X\x05\x00\x00\x00model" + bytes(300), bytes(range(256))])
+def test_evaluate_refuses_a_checkpoint_or_binary_controller_in_one_line(tmp_path, capsys, content):
+    ctrl = tmp_path / "checkpoint.pt"
+    ctrl.write_bytes(content)
+    torch.save({"model": {"w": torch.zeros(2)}}, tmp_path / "real.pt")
+    for path in (ctrl, tmp_path / "real.pt"):
+        argv = ["--controller", path, "--scenarios", REPO / "data" / "scenarios" / "canonical.csv"]
+        code, out, err = run_cli(evaluate_cli.main, argv, capsys)
+        assert code == 2 and out == ""
+        assert_one_line(err, path.name)
+
+
+def test_evaluate_refuses_a_fifo_or_folder_controller_without_opening_it(tmp_path):
+    os.mkfifo(tmp_path / "c.json")
+    (tmp_path / "d.json").mkdir()
+    for name, words in (("c.json", "FIFO"), ("d.json", "is a folder")):
+        proc = subprocess.run([sys.executable, "-m", "neurofuzzy.evaluate", "--controller", str(tmp_path / name),
+                               "--scenarios", str(REPO / "data" / "scenarios" / "canonical.csv")],
+                              capture_output=True, text=True, timeout=300, cwd=REPO,
+                              env={**os.environ, "PYTHONPATH": str(REPO)})  # fmt: skip
+        assert proc.returncode == 2 and proc.stdout == ""
+        assert_one_line(proc.stderr, "--controller", name, words)
+

@@ -3,10 +3,11 @@ import math
 import pytest
 import torch
 
+from neurofuzzy.world.evaluation import format_table
 from neurofuzzy.world.metrics import METRIC_KEYS, optimal_lengths, suite_metrics
 from neurofuzzy.world.navigation import RobotConfig
-from neurofuzzy.world.scenarios import Scenarios
-from neurofuzzy.world.simulator import Outcome, SimulationResult
+from neurofuzzy.world.scenarios import COLUMNS, Scenarios
+from neurofuzzy.world.simulator import Outcome, SimulationResult, simulate
 
 F64 = torch.float64
 
@@ -65,3 +66,15 @@ def test_no_success_gives_no_path_ratio():
     )
     m = suite_metrics(result, s)
     assert m["mean_path_ratio"] is None and m["spl"] == 0.0 and m["success_rate"] == 0.0
+
+
+def test_a_start_on_the_goal_scores_spl_one_not_nan():
+    row = [5.0, 5.0, 0.0, 5.0, 5.0, 50.0, 2.0, 10.0]
+    suite = Scenarios(**{c: torch.tensor([v], dtype=torch.float64) for c, v in zip(COLUMNS, row, strict=True)},
+                      ids=["here"])  # fmt: skip
+    result = simulate(suite, lambda x: torch.zeros(x.shape[0], 1, dtype=x.dtype))
+    assert int(result.steps[0]) == 0 and float(result.path_length[0]) == 0.0
+    m = suite_metrics(result, suite)
+    assert m["spl"] == 1.0 and m["mean_path_ratio"] == 1.0 and m["success_rate"] == 1.0
+    assert "nan" not in format_table([{"controller": "c", **m}])
+

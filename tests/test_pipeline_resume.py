@@ -1,7 +1,7 @@
 """The training run's second round of guards: outputs that would replace its inputs, a full disk, a checkpoint
 holding a setting no longer valid, and TensorBoard entries of rounds and generations logged once across a kill.
 
-``neurofuzzy.train.main`` runs in-process on test_pipeline's six-drive world (runs of a few seconds)."""
+``neurofuzzy.train.main`` runs in-process on the six-drive world (conftest.small_world) (runs of a few seconds)."""
 
 import dataclasses
 import errno

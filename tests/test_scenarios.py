@@ -15,7 +15,7 @@ from neurofuzzy.world.scenarios import (
     load_scenarios,
     save_scenarios,
 )
-from tests.support import SCENARIO_HEADER, write_text
+from tests.support import GOOD_ROW, ID_HEADER, SCENARIO_HEADER, write_text
 
 GOOD = "0,0,0.5,100,0,50,3,10"
 
@@ -103,3 +103,13 @@ def test_canonical_file_matches_function():
         assert torch.equal(getattr(f, name), getattr(c, name))
     # the obstacle lies between source and target and blocks the straight line
     assert 0 < c.obstacle_x.item() < c.goal_x.item() and abs(c.obstacle_y.item()) < c.obstacle_r.item()
+
+
+def test_duplicate_scenario_ids_are_refused_naming_both_rows(tmp_path):
+    path = write_text(tmp_path, f"{ID_HEADER}\nx,{GOOD_ROW}\ny,{GOOD_ROW}\nx,{GOOD_ROW}\n")
+    with pytest.raises(ScenarioFileError, match=r"row 3 \(line 4\), column 'id': the id 'x' is already the id of row 1"):  # noqa: E501
+        load_scenarios(path)
+    clash = write_text(tmp_path, f"{ID_HEADER}\nrow2,{GOOD_ROW}\n,{GOOD_ROW}\n", "clash.csv")  # row 2 is 'row2'
+    with pytest.raises(ScenarioFileError, match="row 2 .*'row2' is already the id of row 1"):
+        load_scenarios(clash)
+

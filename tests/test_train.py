@@ -1,8 +1,9 @@
-"""Issue 15, the training run: bad numbers, shared run folders, unlearnable data, and one-line errors of train.py.
+"""The ``train`` command (``neurofuzzy.train.main``, issue 15's training run): bad numbers, shared run folders,
+unlearnable data, and one-line errors.
 
 Every CLI case asserts the one-line message, exit code 2, and that nothing in the run folder was overwritten (or,
 for a new folder, that nothing was written at all). ``neurofuzzy.train.main`` runs in-process on the six-drive
-world of test_pipeline with one epoch and no aggregation, a run of a few seconds.
+world (conftest.small_world) with one epoch and no aggregation, a run of a few seconds.
 """
 
 import dataclasses

@@ -157,7 +157,7 @@ def test_files_that_are_not_controller_json_give_one_line(tmp_path):
 
 @pytest.mark.parametrize("name", ["checkpoint.pt", "random.bin", "empty.json", "list.json"])
 def test_evaluate_with_a_checkpoint_or_binary_controller_exits_2_in_one_line(tmp_path, capsys, name):
-    """In-process (``python -m neurofuzzy.evaluate`` as a child refusing a controller: test_reliability_data)."""
+    """In-process (``python -m neurofuzzy.evaluate`` as a child refusing a controller: test_evaluate_outputs)."""
     match = not_controllers(tmp_path)[name]
     code, out, err = run_cli(evaluate_main, ["--controller", tmp_path / name], capsys)
     err = err.strip()
