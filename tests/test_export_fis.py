@@ -223,14 +223,15 @@ def test_missing_parts_are_named(tmp_path):
 @pytest.mark.parametrize("make", [lambda: paper_controller(dtype=torch.float64), trained_like, trained_on_demos],
                          ids=["paper", "perturbed", "trained"])
 def test_octave_evalfis_matches_the_layer(tmp_path, make):
-    """Octave's readfis + evalfis on 1,000 random inputs in the universes agree with the float64 layer to
-    1e-6 deg (the outputs are not clipped to the output range: the trained one goes above 135 deg)."""
+    """Octave's readfis + evalfis on 250 random inputs in the universes agree with the float64 layer to
+    1e-6 deg (the outputs are not clipped to the output range: the trained one goes above 135 deg). Octave's
+    evalfis costs ~17 ms of CPU per input, so 250, not the 1,000 of the other tools."""
     layer = make()
     write_fis(layer, tmp_path / "controller.fis")
-    x = random_inputs()
+    x = random_inputs(250)
     y_octave = octave_evalfis(tmp_path, "controller.fis", x)
     y_layer = layer_output(layer, x)
-    assert y_octave.shape == (1000,)
+    assert y_octave.shape == (250,)
     np.testing.assert_allclose(y_octave, y_layer, rtol=0, atol=1e-6)
     if make is trained_like:
         assert y_layer[0] > 135.0

@@ -115,10 +115,10 @@ def test_rules_md_and_report_of_both_layouts(tmp_path):
 @pytest.mark.slow
 @pytest.mark.parametrize("which", ["shared", "per-rule"])
 def test_octave_evalfis_of_controllers_trained_by_train_py(tmp_path, which):
-    """Octave's evalfis agrees with the float64 layer to 1e-6 deg."""
+    """Octave's evalfis agrees with the float64 layer to 1e-6 deg (on 250 inputs: evalfis costs ~17 ms each)."""
     layer = trained_shared() if which == "shared" else trained_per_rule()
     write_fis(layer, tmp_path / "controller.fis")
-    x = random_inputs()
+    x = random_inputs(250)
     np.testing.assert_allclose(octave_evalfis(tmp_path, "controller.fis", x), layer_output(layer, x), rtol=0, atol=1e-6)
 
 
