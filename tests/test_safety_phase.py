@@ -111,14 +111,12 @@ def test_safety_phase_reduces_collisions_on_the_tuning_suite_and_never_sees_vali
 
 
 def test_safety_phase_resumes_to_the_same_controller():
-    layer = build_controller("shared", True, dtype=torch.float64)
     # the unavoidable case keeps the search from ending early: it runs its 4 generations
     suite = load_scenarios_text(HEADER + UNSAFE + FREE)
     settings = SafetySettings(generations=4, sigma=0.1, sample=2)
     whole = build_controller("shared", True, dtype=torch.float64)
-    SafetyPhase(whole, settings, suite, DEFAULT_CONFIG, seed=1).run(None, lambda s: None)
-    states = []
-    SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=1).run(None, states.append)
+    states = []  # the uninterrupted run's checkpoints (the saver only reads the state)
+    SafetyPhase(whole, settings, suite, DEFAULT_CONFIG, seed=1).run(None, states.append)
     mid = next(s for s in states if s["tuner"] is not None)  # a checkpoint in the middle of a search
     resumed = build_controller("shared", True, dtype=torch.float64)
     SafetyPhase(resumed, settings, suite, DEFAULT_CONFIG, seed=1).run(dict(mid), lambda s: None)
