@@ -12,7 +12,7 @@ from neurofuzzy.fuzzy.equations import (
     weighted_loss,
 )
 from neurofuzzy.fuzzy.layer import TSFuzzyLayer
-from tests.test_layer import random_layer
+from tests.support import central_difference, mapping_samples, random_layer
 
 
 def autograd_gradients(layer, x, y_target, weights=None):
@@ -65,20 +65,6 @@ def test_manual_gradients_match_finite_differences():
             assert grad.view(-1)[i].item() == pytest.approx(numeric, rel=1e-5, abs=1e-6 * scale)
 
 
-def central_difference(layer, flat: torch.Tensor, i: int, x: torch.Tensor, y: torch.Tensor, h: float) -> float:
-    """d weighted_loss(layer(x), y) / d flat[i] by central differences of step ``h``; ``flat[i]`` is restored.
-
-    ``flat`` is a flat view of one of the layer's parameters (``param.data.view(-1)``).
-    """
-    old = flat[i].item()
-    flat[i] = old + h
-    up = weighted_loss(layer(x), y).item()
-    flat[i] = old - h
-    down = weighted_loss(layer(x), y).item()
-    flat[i] = old
-    return (up - down) / (2 * h)
-
-
 def make_layer(centres, widths, singletons):
     layer = TSFuzzyLayer(len(centres[0]), len(centres), len(singletons[0]), dtype=torch.float64)
     with torch.no_grad():
@@ -113,19 +99,6 @@ def test_two_rules_by_hand():
     assert d_c.view(-1).tolist() == pytest.approx(expected_c, rel=1e-12)
 
 
-def smooth_mapping(x):
-    """A smooth avoidance-like surface over the universes: turn away from the obstacle, less when far."""
-    theta, d = x[:, 0], x[:, 1]
-    return (-90.0 * torch.tanh(theta / 35.0 + 0.3) * torch.exp(-d / 20.0)).unsqueeze(1)
-
-
-def mapping_samples(n, seed):
-    g = torch.Generator().manual_seed(seed)
-    x = torch.stack([torch.rand(n, generator=g, dtype=torch.float64) * 180 - 90,
-                     torch.rand(n, generator=g, dtype=torch.float64) * 30], dim=1)
-    return x, smooth_mapping(x)
-
-
 def rmse(layer, x, y):
     with torch.no_grad():
         return (layer(x) - y).square().mean().sqrt().item()
@@ -136,7 +109,7 @@ RATES = LearningRates(centres=0.5, widths=0.2, singletons=2.0)
 
 def test_online_rule_fits_a_smooth_mapping():
     layer = paper_controller(dtype=torch.float64)
-    x, y = mapping_samples(1500, seed=1)
+    x, y = mapping_samples(500, seed=1)
     x_test, y_test = mapping_samples(2000, seed=2)
     start = rmse(layer, x_test, y_test)
     losses = []
@@ -146,13 +119,13 @@ def test_online_rule_fits_a_smooth_mapping():
         losses.append(rmse(layer, x, y))
     final = rmse(layer, x_test, y_test)
     assert start > 30.0  # the paper's table is far from this mapping (37 degrees)
-    assert final < 3.0, final  # measured: 1.4 degrees RMSE on held-out points
+    assert final < 3.0, final  # measured: 0.8 degrees RMSE on held-out points (1.4 with 1500 samples)
     assert torch.isfinite(layer.widths).all() and (layer.widths >= layer.width_floor).all()
 
 
 def test_batch_rule_fits_a_smooth_mapping_and_loss_decreases():
     layer = paper_controller(dtype=torch.float64)
-    x, y = mapping_samples(1500, seed=1)
+    x, y = mapping_samples(500, seed=1)
     x_test, y_test = mapping_samples(2000, seed=2)
     small = LearningRates(centres=0.5, widths=0.2, singletons=1.0)
     losses = []
@@ -162,4 +135,4 @@ def test_batch_rule_fits_a_smooth_mapping_and_loss_decreases():
     assert all(b < a for a, b in zip(losses[:50], losses[1:51], strict=False)), "loss must decrease"
     assert losses[-1] < 0.05 * losses[0]
     final = rmse(layer, x_test, y_test)
-    assert final < 3.0, final  # measured: 1.1 degrees RMSE on held-out points after 600 full-batch steps
+    assert final < 3.0, final  # measured: 1.2 degrees RMSE on held-out points after 600 full-batch steps

@@ -11,7 +11,7 @@ from neurofuzzy.learn.hybrid import fit_layer
 from neurofuzzy.learn.least_squares import least_squares_consequents
 from neurofuzzy.learn.optimizers import NormalisedStep, make_optimizer
 from neurofuzzy.learn.training import TrainConfig, Trainer
-from tests.test_layer_variants import make_layer
+from tests.support import make_layer
 
 
 def numpy_regressors(w: np.ndarray, x: np.ndarray, order: int) -> np.ndarray:
