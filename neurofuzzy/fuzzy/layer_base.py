@@ -173,14 +173,8 @@ class FuzzyLayerBase(nn.Module):
         if self.membership != "gaussian" or self.order != 0:
             return self.forward(x)
         x = self.prepare_input(x)  # (B, M) in the compute dtype
-        a = self.centres.to(x.dtype).unsqueeze(-1)  # (N, M, 1)
-        k = (-0.5 / self.widths.to(x.dtype).square()).unsqueeze(-1)  # (N, M, 1)
-        log_u = (x[:, 0] - a[:, 0]).square_().mul_(k[:, 0])  # (N, B)
-        for m in range(1, x.shape[1]):
-            log_u.addcmul_((x[:, m] - a[:, m]).square_(), k[:, m])
-        w = log_u.sub_(log_u.amax(dim=0)).exp_()  # (N, B), unnormalised, max 1 per sample
-        y = (self.singletons.T.to(w.dtype) @ w).div_(w.sum(dim=0)).T  # (K, N) @ (N, B) -> (K, B) -> (B, K)
-        return y.to(self.singletons.dtype)
+        a, k, c_t = _gaussian_terms(self, x.dtype)
+        return _gaussian_rules(x, a, k, c_t).to(self.singletons.dtype)
 
     @torch.no_grad()
     def frozen_infer(self) -> Callable[[torch.Tensor], torch.Tensor]:
@@ -190,24 +184,13 @@ class FuzzyLayerBase(nn.Module):
         """
         if self.membership != "gaussian" or self.order != 0:
             return self.infer
-        dtype = compute_dtype(self.singletons.dtype)
-        out_dtype, device = self.singletons.dtype, self.singletons.device
-        # copies (same strides), so that the closure does not follow later in-place updates of the parameters
-        a = self.centres.detach().to(dtype).clone().unsqueeze(-1)  # (N, M, 1)
-        k = (-0.5 / self.widths.detach().to(dtype).square()).unsqueeze(-1)  # (N, M, 1)
-        c_t = self.singletons.detach().T.to(dtype).clone()  # (K, N)
-        n_inputs = self.n_inputs
+        out_dtype = self.singletons.dtype
+        # copies, so that the closure does not follow later in-place updates of the parameters
+        a, k, c_t = (t.clone() for t in _gaussian_terms(self, compute_dtype(out_dtype)))
 
         def infer(x: torch.Tensor) -> torch.Tensor:
-            if x.dim() != 2 or x.shape[1] != n_inputs:
-                raise ValueError(f"expected input of shape (B, {n_inputs}), got {tuple(x.shape)}")
             with torch.no_grad():
-                x = x.to(device=device, dtype=dtype).clamp(-INPUT_LIMIT, INPUT_LIMIT)
-                log_u = (x[:, 0] - a[:, 0]).square_().mul_(k[:, 0])  # (N, B)
-                for m in range(1, n_inputs):
-                    log_u.addcmul_((x[:, m] - a[:, m]).square_(), k[:, m])
-                w = log_u.sub_(log_u.amax(dim=0)).exp_()  # (N, B)
-                return (c_t @ w).div_(w.sum(dim=0)).T.to(out_dtype)
+                return _gaussian_rules(self.prepare_input(x), a, k, c_t).to(out_dtype)
 
         return infer
 
@@ -225,6 +208,25 @@ class FuzzyLayerBase(nn.Module):
         if self.membership == "gaussian" and self.order == 0:
             return ""
         return f", membership={self.membership!r}, order={self.order}"
+
+
+def _gaussian_terms(layer: FuzzyLayerBase, dtype: torch.dtype) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """The parameter-only terms of :meth:`FuzzyLayerBase.infer` in ``dtype``: centres ``(N, M, 1)``,
+    ``-1 / (2 b^2)`` ``(N, M, 1)`` and the singletons' transpose ``(K, N)``."""
+    a = layer.centres.detach().to(dtype).unsqueeze(-1)
+    k = (-0.5 / layer.widths.detach().to(dtype).square()).unsqueeze(-1)
+    return a, k, layer.singletons.detach().T.to(dtype)
+
+
+def _gaussian_rules(x: torch.Tensor, a: torch.Tensor, k: torch.Tensor, c_t: torch.Tensor) -> torch.Tensor:
+    """Zero-order Gaussian inference, rules along the first dimension: ``x`` ``(B, M)`` (prepared) -> ``(B, K)``
+    in ``x``'s dtype, from :func:`_gaussian_terms`; the softmax written out (subtract the per-sample maximum,
+    exponentiate, normalise)."""
+    log_u = (x[:, 0] - a[:, 0]).square_().mul_(k[:, 0])  # (N, B)
+    for m in range(1, x.shape[1]):
+        log_u.addcmul_((x[:, m] - a[:, m]).square_(), k[:, m])
+    w = log_u.sub_(log_u.amax(dim=0)).exp_()  # (N, B), unnormalised, max 1 per sample
+    return (c_t @ w).div_(w.sum(dim=0)).T  # (K, N) @ (N, B) -> (K, B) -> (B, K)
 
 
 def require_paper_variant(layer: nn.Module, what: str) -> None:

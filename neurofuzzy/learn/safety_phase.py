@@ -131,18 +131,18 @@ class SafetyPhase:
         self.controller, self.settings, self.robot, self.seed, self.margin = controller, settings, robot, seed, margin
         self.scenarios = scenarios.to("cpu", torch.float64)
         self.param = parametrisation if parametrisation is not None else parametrisation_for(controller)
-        self._driven: dict[tuple[str, bytes], tuple[torch.Tensor, torch.Tensor]] = {}
+        self._last_drive: tuple[tuple[str, bytes], tuple[torch.Tensor, torch.Tensor]] | None = None
 
     def _drive_all(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Outcome and smallest clearance ``(S,)`` of one θ ``(D,)`` on every tuning scenario (float64). The drive
         is deterministic: a θ driven before (the best candidate found collision-free and then kept at the end) is
         not driven again; the budget counts it all the same, so the result does not depend on this."""
         key = (str(theta.dtype), theta.detach().to("cpu").contiguous().numpy().tobytes())
-        if key not in self._driven:
+        if self._last_drive is None or self._last_drive[0] != key:  # the last θ is the one that recurs
             result = simulate_population(self.param.population(theta.reshape(1, -1)), 1, self.scenarios,
                                          self.robot, dtype=torch.float64, threads=1)  # fmt: skip
-            self._driven = {key: (result.outcome[0], result.min_clearance[0])}  # the last one is what recurs
-        return self._driven[key]
+            self._last_drive = (key, (result.outcome[0], result.min_clearance[0]))
+        return self._last_drive[1]
 
     def _working_set(self, outcome: torch.Tensor, clearance: torch.Tensor) -> list[int]:
         """Every collision, the ``settings.sample`` closest passes under the margin, and as many of the rest."""
