@@ -135,8 +135,11 @@ def _run(run: TrainingRun, progress: object, prog: str, fail: Callable[[str], in
         from neurofuzzy.views.tuning_board import TuningTensorBoard
 
         scenarios = run.inputs.validation_scenarios.select(range(4))
+        # Figures of the start and the kept controller only (figures were a quarter of the run's time): per epoch
+        # and per round the scalars, histograms and markers (docs/inspection.md).
         board = TensorBoardCallback(out / "tensorboard", scenarios=scenarios, robot_config=run.cfg.robot,
-                                    purge_step=run.resumed_step, epoch_trajectories=False)  # fmt: skip
+                                    purge_step=run.resumed_step, figure_every=0,
+                                    round_trajectories=False)  # fmt: skip
         board.last_epoch = run.trainer.state.global_epoch  # a resumed run's round/* and kept/* steps
         run.add_callback(board)
         run.tuning_callbacks.append(TuningTensorBoard(board))  # tune/... scalars in the same event file

@@ -136,18 +136,27 @@ def within_range(params: list[torch.Tensor]) -> torch.Tensor:
     return torch.stack([(p.abs() < torch.finfo(p.dtype).max ** 0.5).all() for p in params])
 
 
+#: Rows per forward pass in :func:`evaluate_loss`: its ``(rows, N, M)`` intermediates stay in cache (about 2.8 MB
+#: in float64 for the paper's 21 rules; 65,536 rows made them 22 MB and the forward 2-3x slower per row).
+FORWARD_CHUNK = 8192
+
+
 @torch.no_grad()
 def evaluate_loss(
     layer: FuzzyLayer, data: TrainingData, chunk: int = 65536, scale: torch.Tensor | None = None
 ) -> tuple[float, float]:
     """Weighted loss V and unweighted RMSE (the targets' unit: degrees for the robot; each output's error times
-    ``scale`` ``(K,)`` when given) of the layer on ``data``, in chunks."""
+    ``scale`` ``(K,)`` when given) of the layer on ``data``, summed in chunks of ``chunk`` rows.
+
+    The outputs of a chunk are computed :data:`FORWARD_CHUNK` rows at a time (each row's output is its own: the
+    same values as one pass over the chunk), the sums over the chunk as before."""
     if len(data) == 0:
         return math.nan, math.nan
     loss_sum, sq_sum = 0.0, 0.0
     for start in range(0, len(data), chunk):
         part = data.subset(slice(start, start + chunk))
-        y = layer(part.inputs)
+        x = part.inputs
+        y = torch.cat([layer(x[i : i + FORWARD_CHUNK]) for i in range(0, len(x), FORWARD_CHUNK)])
         target = part.targets.to(y)
         loss_sum += float(weighted_loss(y, target, part.weights)) * len(part)
         err = y - target if scale is None else (y - target) * scale.to(y)
@@ -330,7 +339,9 @@ class Trainer:
         if cfg.batch_size < len(data):
             generator = torch.Generator().manual_seed(self.seed * 1_000_003 + self.state.global_epoch)
             order = torch.randperm(len(data), generator=generator).to(data.inputs.device)
-            batches = (data.subset(order[s : s + cfg.batch_size]) for s in range(0, len(data), cfg.batch_size))
+            # one gather per epoch, then contiguous slices: the same batches as gathering each batch's rows
+            shuffled = data.subset(order)
+            batches = (shuffled.subset(slice(s, s + cfg.batch_size)) for s in range(0, len(data), cfg.batch_size))
         else:
             batches = iter([data])
         grad_sq = [0.0] * len(params)

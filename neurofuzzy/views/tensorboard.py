@@ -13,7 +13,8 @@ moment               what is logged                                             
                      ``lr/*``, ``grad_norm/*``); histograms of the parameters;    ``params/*``,
                      the figures every ``figure_every`` epochs                    ``figures/*`` (epoch)
 ``on_round_end``     the round's closed-loop metrics, the epoch it ended at, a    ``round/*`` (round)
-                     text marker and the trajectories of the round's controller
+                     text marker and (``round_trajectories``) the trajectories
+                     of the round's controller
 ``on_train_end``     the **kept** controller (the one exported): its figures,     ``kept/*``, ``final/*``,
                      trajectories and rule table; the before/after metrics;       hparams (last epoch)
                      the hparams summary; then the file is closed
@@ -196,8 +197,12 @@ class TensorBoardCallback(TrainingCallback):
         figure_every: figures every this many epochs (and at the start); 0 turns epoch figures off.
         n_trajectories: how many validation scenarios to draw.
         epoch_trajectories: also draw the trajectories with the figures every ``figure_every`` epochs (they are
-            drawn at the start, at every round's end and for the kept controller in any case). ``train.py``
-            turns it off: the closed-loop drives and their drawing were a fifth of the default run's time.
+            drawn at the start and for the kept controller in any case, and at every round's end with
+            ``round_trajectories``).
+        round_trajectories: draw the trajectories of every round's controller (``round/trajectories``).
+            ``train.py`` makes the callback with ``figure_every=0, round_trajectories=False``: the figures of the
+            start and of the kept controller only, scalars for the rest (the figures were a quarter of the
+            default run's time).
         purge_step: for a resumed run, its first step (:attr:`neurofuzzy.learn.pipeline.TrainingRun.resumed_step`):
             the new event file in the same ``log_dir`` starts with a session restart at this step, so TensorBoard
             drops what the earlier files logged from this step on (the epochs replayed after the checkpoint) and
@@ -213,6 +218,7 @@ class TensorBoardCallback(TrainingCallback):
         n_trajectories: int = 4,
         epoch_trajectories: bool = True,
         purge_step: int | None = None,
+        round_trajectories: bool = True,
     ) -> None:
         if figure_every < 0:
             raise ValueError(f"figure_every must be >= 0, got {figure_every}")
@@ -222,6 +228,7 @@ class TensorBoardCallback(TrainingCallback):
         self.figure_every = figure_every
         self.n_trajectories = n_trajectories
         self.epoch_trajectories = epoch_trajectories
+        self.round_trajectories = round_trajectories
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.writer = FileWriter(str(self.log_dir))
         self.described: set[str] = set()
@@ -253,7 +260,7 @@ class TensorBoardCallback(TrainingCallback):
         line = ", ".join(f"{k} = {float(v):.4g}" for k, v in scalars.items() if _is_number(v))
         marker = f"**aggregation round {round_index}** ended at epoch {self.last_epoch}: {line}"
         self.add("round/marker", summary.text("round/marker", marker), round_index)
-        figures = self.trajectory_figure(layer)
+        figures = self.trajectory_figure(layer) if self.round_trajectories else None
         if figures is not None:
             self.add_image("round/trajectories", tile_figures(figures), round_index)
         self.writer.flush()
