@@ -88,3 +88,33 @@ def test_extreme_inputs_give_finite_outputs_and_gradients(x0, x1, dtype):
         assert torch.isfinite(p.grad).all()
     for g in manual_gradients(layer, x, target):
         assert torch.isfinite(g).all()
+
+
+@pytest.mark.parametrize("shared", [False, True])
+def test_two_input_log_firing_is_the_broadcast_formula_and_its_gradient(shared):
+    """The two-input Gaussian path of log_firing (one (B, N) slice per input) against the (B, N, M) route it
+    replaces in the forward pass, the direct formula, and the gradients of a loss through each."""
+    from neurofuzzy.fuzzy.controller_file import paper_controller
+    from neurofuzzy.fuzzy.controller_reader import shared_layer
+
+    layer = shared_layer(paper_controller().rulebase) if shared else random_layer(n_rules=6, seed=3)
+    layer = layer.double()
+    g = torch.Generator().manual_seed(4)
+    # inputs over and beyond the universes
+    x = torch.stack([torch.rand(50, generator=g, dtype=torch.float64) * 200 - 100,
+                     torch.rand(50, generator=g, dtype=torch.float64) * 40 - 5], dim=1)  # fmt: skip
+    fast = layer.log_firing(x)
+    broadcast = layer.log_firing_from_differences(layer.differences(x))
+    torch.testing.assert_close(fast, broadcast, rtol=1e-13, atol=1e-12)
+    xc = layer.prepare_input(x).tolist()
+    a, b = layer.centres.tolist(), layer.widths.tolist()
+    direct = [[-sum((row[m] - a[n][m]) ** 2 / (2 * b[n][m] ** 2) for m in range(2)) for n in range(len(a))]
+              for row in xc]  # fmt: skip
+    torch.testing.assert_close(fast, torch.tensor(direct, dtype=torch.float64), rtol=1e-12, atol=1e-10)
+    grads = []
+    for value in (fast, broadcast):
+        layer.zero_grad()
+        (torch.softmax(value, -1) @ layer.singletons).square().mean().backward(retain_graph=True)
+        grads.append([p.grad.clone() for p in layer.parameters()])
+    for gf, gb in zip(*grads, strict=True):
+        torch.testing.assert_close(gf, gb, rtol=1e-12, atol=1e-12 * (1 + gb.abs().max().item()))

@@ -401,6 +401,36 @@ def test_an_unwritable_out_is_one_line_also_as_root(small_world, tmp_path, capsy
 # --- 5. TensorBoard after a resume -----------------------------------------------------------------------------
 
 
+def test_train_py_draws_the_start_and_the_kept_controller_and_logs_every_epoch_and_round(small_world, tmp_path, capsys):
+    """What docs/inspection.md says a train.py run shows: images of the start (step 0) and of the kept controller
+    (the last epoch) only; every epoch's scalars and histograms; the round's scalars and marker, no round image."""
+    out = tmp_path / "run"
+    assert main([*quick_args(small_world, out, "--epochs", "2", "--no-safety-tuning"), "--tensorboard"]) == 0
+    capsys.readouterr()
+    guidance = {k: 0 for k in ("scalars", "histograms", "images", "tensors")}
+    acc = EventAccumulator(str(out / "tensorboard"), size_guidance=guidance)
+    acc.Reload()
+    epochs = [e.step for e in acc.Scalars("loss/train")]
+    last = epochs[-1]
+    assert epochs == list(range(1, last + 1)) and last >= 1
+    assert acc.Scalars("round/epoch")[-1].value == last
+    figures = ("memberships", "singletons", "control_surface", "trajectories")
+    assert sorted(acc.Tags()["images"]) == sorted([f"figures/{f}" for f in figures] + [f"kept/{f}" for f in figures])
+    for name in figures:
+        start, kept = acc.Images(f"figures/{name}"), acc.Images(f"kept/{name}")
+        assert [e.step for e in start] == [0] and [e.step for e in kept] == [last], name
+        assert kept[0].encoded_image_string[:8] == b"\x89PNG\r\n\x1a\n" and kept[0].width > 100
+    assert kept[0].encoded_image_string != start[0].encoded_image_string  # the trained controller drives otherwise
+    for tag in ("loss/train", "loss/val", "rmse_deg/val", "grad_norm/centres", "lr/centres"):
+        assert [e.step for e in acc.Scalars(tag)] == epochs, tag
+    for name in ("centres", "widths", "singletons"):
+        assert [e.step for e in acc.Histograms(f"params/{name}")] == epochs, name
+    for tag in ("round/closed_loop/success_rate", "round/closed_loop/spl", "round/epoch"):
+        assert [e.step for e in acc.Scalars(tag)] == [0], tag
+    assert [e.step for e in acc.Tensors("round/marker/text_summary")] == [0]
+    assert "kept/rules/text_summary" in acc.Tags()["tensors"] and len(acc.Scalars("final/after/spl")) == 1
+
+
 def test_a_resumed_run_continues_the_event_stream_with_each_step_once(small_world, tmp_path):
     out = tmp_path / "run"
     cfg = dataclasses.replace(small_config(small_world, out), aggregation=dataclasses.replace(

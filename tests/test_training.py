@@ -150,3 +150,36 @@ def test_rejects_unknown_method_and_optimiser():
         TrainConfig(method="newton")
     with pytest.raises(ValueError, match="optimiser"):
         Trainer(paper_controller(), TrainConfig(optimizer="Nope"))
+
+
+def test_evaluate_loss_over_several_pieces_and_chunks_is_the_whole_data_formula(monkeypatch):
+    """The forward in FORWARD_CHUNK pieces inside each summed chunk: V and the RMSE are still those of all the
+    samples at once, computed here with numpy."""
+    from neurofuzzy.learn import training
+
+    monkeypatch.setattr(training, "FORWARD_CHUNK", 64)
+    layer = paper_controller(dtype=torch.float64)
+    d = data(n=1000, seed=5, weights=True)
+    loss, rmse = evaluate_loss(layer, d, chunk=300)  # chunks of 300 rows, each in pieces of 64 and a rest
+    with torch.no_grad():
+        y = layer(d.inputs).numpy()
+    err = y - d.targets.numpy()
+    w = d.weights.numpy()
+    assert loss == pytest.approx(float(np.mean(w * 0.5 * (err**2).sum(1))), rel=1e-12)
+    assert rmse == pytest.approx(float(np.sqrt(np.mean(err**2))), rel=1e-12)
+
+
+def test_an_epoch_steps_on_every_sample_once():
+    """The shuffled epoch (one gather, then slices): batches of 128 over 1000 samples see each sample once."""
+    seen = []
+
+    class Recording(Trainer):
+        def _write_gradients(self, batch):
+            seen.append(batch.inputs[:, 0].clone())
+            return super()._write_gradients(batch)
+
+    d = data(n=1000, seed=6)
+    trainer = Recording(paper_controller(dtype=torch.float64), TrainConfig(batch_size=128))
+    trainer.train_epoch(d)
+    assert [len(s) for s in seen] == [128] * 7 + [104]
+    assert torch.equal(torch.cat(seen).sort().values, d.inputs[:, 0].sort().values)
