@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         wall, cpu, digest, status = one_run(clock, train_args)
         clocks.append(clock)
         totals.append((wall, cpu))
-        print(f"repeat {k + 1}: {wall:.1f} s wall, {cpu:.1f} s CPU, exit {status}, controller.json {digest[:16]}",
+        print(f"repeat {k + 1}: {wall:.1f} s wall, {cpu:.1f} s CPU, exit {status}, controller.json sha256 {digest}",
               flush=True)  # fmt: skip
         clock.undo()
     load_after = os.getloadavg()
