@@ -110,6 +110,15 @@ class AggregationConfig:
                                 applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
     expert_margin: float = setting(2.0, "clearance the labelling expert keeps", "units", minimum=0,
                                    applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
+    backtracks: int = setting(3, "a round's refit is halved up to this many times until it drives the "
+                              "aggregation suites no worse than the controller driven before it; none "
+                              "accepted: the rounds stop (0: every refit taken whole)", "1",
+                              flag="--round-backtracks", minimum=0, legacy=0, applies=_aggregating,
+                              applies_text="--aggregate > 0")  # fmt: skip
+    tolerance: float = setting(0.005, "the rise in the aggregation suites' collision and failure rates a "
+                               "round's refit may bring and still be taken", "1", flag="--round-tolerance",
+                               minimum=0, maximum=1, applies=_aggregating,
+                               applies_text="--aggregate > 0")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -13,6 +13,8 @@ phase         what happens
 ============  ===================================================================================
 ``fit``       the trainer fits the current data (demonstrations + aggregated samples); checkpoint
               after every epoch
+``step``      from round 1, the trust region (:mod:`~neurofuzzy.learn.round_step`): the refit drives the
+              aggregation suites and is taken whole, halved, or not at all (the rounds then stop)
 ``evaluate``  the round's controller drives the validation suite; the round with the best
               closed-loop result is remembered: fewest collisions, then most successes, then the
               worst clearance over the suite (counted up to ``clearance_target``), then SPL
@@ -52,7 +54,7 @@ from neurofuzzy.atomic import atomic_path, write_text_atomic
 from neurofuzzy.fuzzy.controller_file import save_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
-from neurofuzzy.learn.aggregation import demo_share_weights
+from neurofuzzy.learn.aggregation import aggregate, demo_share_weights
 from neurofuzzy.learn.config import RunConfig
 from neurofuzzy.learn.resume import (  # noqa: F401 - re-exported: train.py and the tests import them from here
     _flag_of,
@@ -169,6 +171,7 @@ class TrainingRun(ClosedLoopPhases):
         self._after_checkpoint: list[tuple[Any, ...]] = []  # events told once the phase is checkpointed
         self._clock = time.perf_counter()
         self._validated: dict[bytes, SimulationResult] = {}  # validation drives by parameter values
+        self._rollouts: dict[bytes, tuple[TrainingData, dict[str, float]]] = {}  # aggregation drives, likewise
 
     @classmethod
     def from_config(cls, cfg: RunConfig, callbacks: Iterable[Any] = ()) -> TrainingRun:
@@ -323,6 +326,18 @@ class TrainingRun(ClosedLoopPhases):
             self._validated[key] = result
         return result
 
+    def aggregation_rollout(self) -> tuple[TrainingData, dict[str, float]]:
+        """The current controller driven through the aggregation suites: the expert's labels at the visited
+        states and the drive's stats (:func:`~neurofuzzy.learn.aggregation.aggregate`). Kept per parameter
+        values, like :meth:`validation_result`: the trust-region step drives a refit, the aggregation that
+        follows labels the same drive. Only the last drive is kept (its labels are large)."""
+        key = _parameter_key(self.layer)
+        if key not in self._rollouts:
+            cfg = self.cfg
+            self._rollouts = {key: aggregate(self.layer, self.inputs.aggregation_scenarios, self.expert, cfg.robot,
+                                             cfg.aggregation.stride)}  # fmt: skip
+        return self._rollouts[key]
+
     def closed_loop(self) -> dict[str, Any]:
         return suite_metrics(self.validation_result(), self.inputs.validation_scenarios, self.cfg.robot)
 
@@ -370,8 +385,8 @@ class TrainingRun(ClosedLoopPhases):
             self._log_resume()
         else:
             self._start()
-        phases = {"fit": self._fit, "evaluate": self._evaluate, "aggregate": self._aggregate, "tune": self._tune,
-                  "safety": self._safety}  # fmt: skip
+        phases = {"fit": self._fit, "step": self._step, "evaluate": self._evaluate, "aggregate": self._aggregate,
+                  "tune": self._tune, "safety": self._safety}  # fmt: skip
         while self.state.phase != "done":
             phases[self.state.phase]()
             self.save_checkpoint()
@@ -429,7 +444,7 @@ class TrainingRun(ClosedLoopPhases):
         kept = ts.best_epoch - (ts.global_epoch - ts.epoch)  # counted within this fit
         log.info("round %d: fit ended after %d epochs (%s); kept its epoch %d%s", st.round, ts.epoch, why, kept,
                  rmse)  # fmt: skip
-        st.phase = "evaluate"
+        st.phase = "step"
 
     def finish(self) -> dict[str, Any]:
         """Restore the best round, write controller.json, the exports and metrics.json; return the metrics.

@@ -5,7 +5,8 @@ from __future__ import annotations
 import logging
 from typing import Any
 
-from neurofuzzy.learn.aggregation import aggregate, near_obstacle_weights
+from neurofuzzy.learn.aggregation import near_obstacle_weights
+from neurofuzzy.learn.round_step import backtrack
 from neurofuzzy.learn.run_report import _is_number, _non_finite_entries, _round_key
 from neurofuzzy.learn.run_state import TrainingStoppedError
 from neurofuzzy.learn.safety_phase import SafetyPhase, validation_collisions
@@ -19,9 +20,31 @@ class ClosedLoopPhases:
     validation suites, aggregating expert labels, closed-loop tuning and the safety phase. A mixin: it reads and
     writes the run's state, settings and inputs (``self.state``, ``self.cfg``, ``self.inputs``, ``self.layer``)."""
 
+    def _step(self) -> None:
+        """The trust region on a round's refit (:func:`~neurofuzzy.learn.round_step.backtrack`), judged on the
+        aggregation suites against the controller the last aggregation drove."""
+        st, cfg = self.state, self.cfg
+        st.phase = "evaluate"
+        st.step = {"step": 1.0}
+        if st.driven is None or cfg.aggregation.backtracks == 0:
+            return
+        step, tries = backtrack(self.layer, st.driven["parameters"], st.driven["stats"],
+                                lambda: self.aggregation_rollout()[1], cfg.aggregation.backtracks,
+                                cfg.aggregation.tolerance)  # fmt: skip
+        st.step = {"step": step, "tries": tries}
+        st.stalled = step == 0
+        ref = st.driven["stats"]
+        said = " ".join(f"{t['step']:g}: {100 * t['success_rate']:.1f}% / {100 * t['collision_rate']:.1f}%"
+                        for t in tries)  # fmt: skip
+        verdict = (f"step {step:g} taken" if step else "no step taken: the controller stays and the aggregation "
+                   "rounds stop")  # fmt: skip
+        log.info("round %d: the refit on the aggregation suites (success / collision; before %.1f%% / %.1f%%): %s; "
+                 "%s", st.round, 100 * ref["success_rate"], 100 * ref["collision_rate"], said, verdict)  # fmt: skip
+
     def _evaluate(self) -> None:
         st, cfg = self.state, self.cfg
         metrics = self._measured()
+        metrics["step"] = st.step.get("step", 1.0)
         metrics["samples"] = len(self.inputs.train_demos) + sum(len(a["targets"]) for a in st.aggregated)
         metrics["best_epoch"] = self.trainer.state.best_epoch
         st.rounds.append(metrics)
@@ -36,7 +59,7 @@ class ClosedLoopPhases:
         )  # fmt: skip
         scalars = {f"closed_loop/{k}": float(v) for k, v in metrics.items() if _is_number(v)}
         self._after_checkpoint.append(("on_round_end", st.round, self.layer, scalars))
-        if st.round < cfg.aggregation.rounds:
+        if st.round < cfg.aggregation.rounds and not st.stalled:
             st.phase = "aggregate"
         else:
             st.phase = "tune" if cfg.tune.method != "none" else "safety"
@@ -44,7 +67,8 @@ class ClosedLoopPhases:
     def _aggregate(self) -> None:
         st, cfg = self.state, self.cfg
         scenarios = self.inputs.aggregation_scenarios
-        samples, stats = aggregate(self.layer, scenarios, self.expert, cfg.robot, cfg.aggregation.stride)
+        samples, stats = self.aggregation_rollout()
+        st.driven = {"parameters": self._parameters(), "stats": stats}
         weights = near_obstacle_weights(samples.inputs[:, 1], cfg.data.near_weight, cfg.data.near_distance)
         entry = {"inputs": samples.inputs, "targets": samples.targets}
         if weights is not None:

@@ -54,6 +54,9 @@ class RunState:
     safety: dict[str, Any] | None = None  # the safety phase's state, after every generation
     validation: dict[str, Any] = field(default_factory=dict)  # the final controller's validation collisions
     safe: dict[str, Any] = field(default_factory=dict)  # the safety-tuned controller's validation metrics
+    driven: dict[str, Any] | None = None  # the controller the last aggregation drove: parameters and stats
+    step: dict[str, Any] = field(default_factory=dict)  # this round's trust-region step (round_step.backtrack)
+    stalled: bool = False  # no step of the last refit was accepted: the aggregation rounds stop
 
 
 @dataclass
