@@ -100,3 +100,29 @@ def test_a_run_that_takes_every_refit_whole_records_step_one(small_world, tmp_pa
     rounds = json.loads((tmp_path / "run" / "metrics.json").read_text())["rounds"]
     assert [r["step"] for r in rounds] == [1.0, 1.0]
     assert "round 1: fit ended" in caplog.text and "the refit on the aggregation suites" not in caplog.text
+
+
+def test_final_min_crossing_projects_the_kept_controller_and_reports_it(small_world, tmp_path, caplog):
+    import re
+
+    caplog.set_level("INFO", logger="neurofuzzy.train")
+    from neurofuzzy.fuzzy.controller_file import load_controller
+    from neurofuzzy.world.evaluation import evaluate_controller
+    from neurofuzzy.world.navigation import DEFAULT_CONFIG
+    from neurofuzzy.world.scenarios import load_scenarios
+
+    cfg = small_config(small_world, tmp_path / "run")
+    floor = 0.6  # above what the small run's controller has on both inputs (0.44 and 0.56)
+    cfg = dataclasses.replace(cfg, controller=dataclasses.replace(cfg.controller, final_min_crossing=floor))
+    TrainingRun.from_config(cfg).run()
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    for name, report in metrics["interpretability"]["inputs"].items():
+        assert report["coverage"] >= floor - 1e-6, name
+    said = re.search(r"crossing floor of 0.6: coverage theta_obs ([0-9.]+) -> ([0-9.]+)", caplog.text)
+    assert said and float(said.group(1)) < floor <= float(said.group(2)) + 1e-3  # it was below, and was raised
+    # the "after" figures are the projected controller's: evaluate it independently on the validation suite
+    layer = load_controller(tmp_path / "run" / "controller.json").double()
+    suite = load_scenarios(small_world / "val.csv").to(dtype=torch.float64)
+    row = evaluate_controller(layer, suite, DEFAULT_CONFIG)
+    assert row["success_rate"] == pytest.approx(metrics["after"]["closed_loop"]["success_rate"])
+    assert row["spl"] == pytest.approx(metrics["after"]["closed_loop"]["spl"], abs=1e-9)

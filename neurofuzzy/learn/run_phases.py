@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 from typing import Any
 
+from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.learn.aggregation import near_obstacle_weights
 from neurofuzzy.learn.round_step import backtrack
 from neurofuzzy.learn.run_report import _is_number, _non_finite_entries, _round_key
@@ -123,6 +124,21 @@ class ClosedLoopPhases:
             runs += st.tuned["generations"] * (per_generation + 2 * len(self.inputs.validation_scenarios))
         return runs
 
+    def _project_onto_final_floor(self) -> bool:
+        """``--final-min-crossing``: the kept controller projected onto that floor of every neighbouring pair's
+        crossing (its coverage); True when it was. Deterministic, so a resumed safety phase projects the same."""
+        floor = self.cfg.controller.final_min_crossing
+        layer = self.layer
+        if not floor or not (layer.shares_terms and layer.constrained):
+            return False
+        before = interpretability_report(layer)["inputs"]
+        layer.set_min_crossing(floor)
+        layer.constrain_()
+        after = interpretability_report(layer)["inputs"]
+        said = ", ".join(f"{k} {before[k]['coverage']:.3f} -> {after[k]['coverage']:.3f}" for k in after)
+        log.info("the kept controller projected onto a crossing floor of %g: coverage %s", floor, said)
+        return True
+
     def _safety(self) -> None:
         """No silent unsafe controller: if the kept controller collides on validation, tune it on the tuning
         suites (:mod:`neurofuzzy.learn.safety_phase`), then drive validation again."""
@@ -130,6 +146,11 @@ class ClosedLoopPhases:
         self.layer.load_state_dict(st.best_parameters)
         kept = st.tuned or st.rounds[st.best_round]
         val = self.inputs.validation_scenarios
+        projected = self._project_onto_final_floor()
+        if projected:
+            kept = self._measured()
+            st.safe = dict(kept)
+            st.best_parameters = self._parameters()
         if kept["collision_rate"] == 0:
             st.validation = {"collisions": 0, "scenarios": len(val), "ids": []}
         else:
