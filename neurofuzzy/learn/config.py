@@ -84,6 +84,12 @@ class ControllerConfig:
                                   "(0: the 0.0625 the width bounds give; 0.25 cost safety on the validation "
                                   "suites, docs/interpretability.md)", "1", minimum=0, exclusive_maximum=1,
                                   applies=_constrained, applies_text="--terms shared --constraints")  # fmt: skip
+    final_min_crossing: float = setting(0.0, "after the rounds (and --tune) the kept controller is projected onto "
+                                        "this crossing floor on every input, and the safety phase repairs what "
+                                        "that costs on the tuning suites (0: off; 0.25 raised theta_obs coverage "
+                                        "0.23 -> 0.34 for 1 validation collision in 900, docs/safety.md)", "1",
+                                        minimum=0, exclusive_maximum=1, applies=_constrained,
+                                        applies_text="--terms shared --constraints")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)
@@ -110,6 +116,15 @@ class AggregationConfig:
                                 applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
     expert_margin: float = setting(2.0, "clearance the labelling expert keeps", "units", minimum=0,
                                    applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
+    backtracks: int = setting(3, "a round's refit is halved up to this many times until it drives the "
+                              "aggregation suites no worse than the controller driven before it; none "
+                              "accepted: the rounds stop (0: every refit taken whole)", "1",
+                              flag="--round-backtracks", minimum=0, legacy=0, applies=_aggregating,
+                              applies_text="--aggregate > 0")  # fmt: skip
+    tolerance: float = setting(0.005, "the rise in the aggregation suites' collision and failure rates a "
+                               "round's refit may bring and still be taken", "1", flag="--round-tolerance",
+                               minimum=0, maximum=1, applies=_aggregating,
+                               applies_text="--aggregate > 0")  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)
