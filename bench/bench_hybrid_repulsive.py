@@ -50,6 +50,8 @@ from neurofuzzy.learn.hybrid import fit_layer
 from neurofuzzy.learn.training import FitOptions, TrainConfig, Trainer, TrainingData
 from neurofuzzy.world.drives import load_demonstrations
 from neurofuzzy.world.expert import ScriptedExpert
+from neurofuzzy.world.obstacles import Obstacles
+from neurofuzzy.world.scene import Scene
 
 ROWS, TRAIN_ROWS, VAL_ROWS = 20_000, 16_000, 3_200
 NOISE_DEG = 1.97
@@ -77,10 +79,8 @@ def expert_label(x: torch.Tensor) -> torch.Tensor:
     bearing = torch.deg2rad(-theta_obs)  # world bearing, counter-clockwise; theta_obs is negative = left
     centre = d_obs + RADIUS
     zero = torch.zeros_like(theta_obs)
-    return ScriptedExpert().theta_rep_label(
-        zero, zero, zero, torch.full_like(zero, GOAL_DISTANCE), zero,
-        centre * torch.cos(bearing), centre * torch.sin(bearing), torch.full_like(zero, RADIUS),
-    )  # fmt: skip
+    disc = Obstacles.disc(centre * torch.cos(bearing), centre * torch.sin(bearing), torch.full_like(zero, RADIUS))
+    return ScriptedExpert().scene_label(Scene(zero, zero, zero, torch.full_like(zero, GOAL_DISTANCE), zero, disc))
 
 
 def make_task(seed: int = 0, demos: str = "data/demos") -> Task:

@@ -12,6 +12,7 @@ from neurofuzzy.world.drives import (
     write_drive,
 )
 from neurofuzzy.world.navigation import RobotConfig, perceive_scene
+from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.scene import Scene
 
 CFG = RobotConfig()
@@ -37,8 +38,9 @@ def test_labels_use_the_nearest_obstacle_in_view(tmp_path):
     d = read_drive(_drive(tmp_path / "six.csv"))
     lab = label_drive(d, CFG)
     obs = torch.tensor([[20.0, -3.0, 2.0], *SIX], dtype=F64).expand(len(d), -1, -1)
-    want = perceive_scene(Scene(d.x, d.y, d.theta, d.scene("goal_x"), d.scene("goal_y"), *obs[:, 0].T, obs,
-                                torch.ones(obs.shape[:2], dtype=torch.bool)), CFG)  # fmt: skip
+    want = perceive_scene(
+        Scene(d.x, d.y, d.theta, d.scene("goal_x"), d.scene("goal_y"), Obstacles.from_discs(obs)), CFG
+    )
     torch.testing.assert_close(lab.d_obs, want.d_obs, atol=1e-12, rtol=0)  # other tensor layouts: rounding only
     torch.testing.assert_close(lab.theta_obs, want.theta_obs, atol=1e-10, rtol=0)
     # at x = 0 the first obstacle's surface is 18.2 away, the second's (30, 12, r 1) 31.3: the first is chosen

@@ -15,8 +15,10 @@ from neurofuzzy.world.drives import load_demonstrations, read_drive
 from neurofuzzy.world.expert import ScriptedExpert, label_trajectory, main, seeded_subset, write_drives
 from neurofuzzy.world.metrics import optimal_lengths
 from neurofuzzy.world.navigation import RobotConfig, attraction_angle, compose, steer, wrap_angle
+from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.scenarios import TRAIN_PATH, Scenarios, canonical_scenario, load_scenarios
-from neurofuzzy.world.simulator import Outcome, RobotState, simulate
+from neurofuzzy.world.scene import Scene
+from neurofuzzy.world.simulator import Outcome, simulate
 
 DT = torch.float64
 CONFIG = RobotConfig()
@@ -28,8 +30,18 @@ def t(*values: float) -> torch.Tensor:
     return torch.tensor(values, dtype=DT)
 
 
+def one_disc(x, y, theta, gx, gy, ox, oy, r) -> Scene:
+    """The one-disc scene of ``(R,)`` tensors (the disc's columns broadcast to the poses)."""
+    ox, oy, r = (v.expand_as(x) for v in (ox, oy, r))
+    return Scene(x, y, theta, gx.expand_as(x), gy.expand_as(x), Obstacles.disc(ox, oy, r))
+
+
+def theta_rep_label(*columns):
+    return EXPERT.scene_label(one_disc(*columns))
+
+
 def label(x, y, gx, gy, ox, oy, r, theta=0.0):
-    return float(EXPERT.theta_rep_label(t(x), t(y), t(theta), t(gx), t(gy), t(ox), t(oy), t(r))[0])
+    return float(theta_rep_label(t(x), t(y), t(theta), t(gx), t(gy), t(ox), t(oy), t(r))[0])
 
 
 def test_heads_for_the_target_when_the_way_is_clear():
@@ -60,8 +72,8 @@ def test_a_tie_keeps_to_the_side_the_robot_heads_for():
     args = [torch.tensor([v], dtype=torch.float32) for v in (-43.0, 17.0, 0.3, 57.0, -33.0, 7.0, -8.0, 4.0)]
     mid = [(a + b) / 2 for a, b in ((-43.0, 57.0), (17.0, -33.0))]  # the centre, exactly between in float32
     args[5], args[6] = torch.tensor([mid[0]]), torch.tensor([mid[1]])
-    assert float(EXPERT.theta_rep_label(*args)[0]) == pytest.approx(
-        float(EXPERT.theta_rep_label(*(a.double() for a in args))[0]), abs=1e-3
+    assert float(theta_rep_label(*args)[0]) == pytest.approx(
+        float(theta_rep_label(*(a.double() for a in args))[0]), abs=1e-3
     )
 
 
@@ -92,14 +104,17 @@ def test_heading_is_continuous_across_the_margin(angle, r, gx, gy):
     xs = [centre[0] + (rho + s) * math.cos(angle) for s in (eps, -eps)]
     ys = [centre[1] + (rho + s) * math.sin(angle) for s in (eps, -eps)]
     n = 2
-    heading = EXPERT.desired_heading(
-        torch.tensor(xs, dtype=DT),
-        torch.tensor(ys, dtype=DT),
-        t(gx).expand(n),
-        t(gy).expand(n),
-        t(centre[0]).expand(n),
-        t(centre[1]).expand(n),
-        t(r).expand(n),
+    heading = EXPERT.scene_heading(
+        one_disc(
+            torch.tensor(xs, dtype=DT),
+            torch.tensor(ys, dtype=DT),
+            torch.zeros(n, dtype=DT),
+            t(gx),
+            t(gy),
+            t(centre[0]),
+            t(centre[1]),
+            t(r),
+        )
     )
     assert abs(float(wrap_angle(heading[0] - heading[1]))) < 1e-3
 
@@ -115,11 +130,11 @@ def random_states(n: int, seed: int):
 
 def test_label_through_the_navigation_law_commands_the_experts_steering():
     x, y, theta, gx, gy, ox, oy, r = random_states(2000, seed=1)
-    lab = EXPERT.theta_rep_label(x, y, theta, gx, gy, ox, oy, r)
+    lab = theta_rep_label(x, y, theta, gx, gy, ox, oy, r)
     assert torch.isfinite(lab).all() and (lab.abs() <= 180).all()
     theta_or = compose(attraction_angle(x, y, gx, gy), lab)  # the law's own composition
     phi_law = steer(theta_or, theta, CONFIG)
-    phi_expert = EXPERT.steering(RobotState(x, y, theta, gx, gy, ox, oy, r))
+    phi_expert = EXPERT.steering(one_disc(x, y, theta, gx, gy, ox, oy, r))
     torch.testing.assert_close(phi_law, phi_expert, atol=1e-12, rtol=0)
     assert (phi_expert.abs() <= CONFIG.phi_max + 1e-15).all()
 
@@ -169,7 +184,7 @@ def test_written_drives_load_with_labels_equal_to_the_experts(tmp_path):
             torch.full((rows.numel(),), getattr(drive, c), dtype=DT)
             for c in ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")
         ]
-        expected = EXPERT.theta_rep_label(drive.x[rows], drive.y[rows], drive.theta[rows], *scene)
+        expected = theta_rep_label(drive.x[rows], drive.y[rows], drive.theta[rows], *scene)
         torch.testing.assert_close(data.targets[data.drive_index == d, 0], expected, atol=1e-6, rtol=0)
     assert data.summary.saturated_dropped == 0 and data.summary.samples == data.summary.seen
     assert data.saturated.any()  # the intent labels the saturated steps too (checked above with the rest)
@@ -194,7 +209,7 @@ def test_label_trajectory_asks_the_expert_in_the_states_another_controller_visit
         scene = [
             getattr(one, c).expand(rows.numel()) for c in ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")
         ]
-        expected = EXPERT.theta_rep_label(tr.x[rows, k], tr.y[rows, k], tr.theta[rows, k], *scene)
+        expected = theta_rep_label(tr.x[rows, k], tr.y[rows, k], tr.theta[rows, k], *scene)
         # the labels are computed in one batch, `expected` on this scenario's rows: equal within rounding
         torch.testing.assert_close(labels.targets[mine, 0], expected, atol=1e-9, rtol=0)
         torch.testing.assert_close(labels.inputs[mine, 0], tr.theta_obs[rows, k], atol=1e-12, rtol=0)
@@ -228,3 +243,13 @@ def test_shipped_demonstrations():
     mine = data.scenarios()
     for c in ("start_x", "start_y", "start_theta", "goal_x", "obstacle_r"):
         torch.testing.assert_close(getattr(mine, c), getattr(suite, c), atol=1e-4, rtol=0)
+
+
+def test_the_deprecated_loose_calls_warn_and_agree_with_the_scene_calls():
+    x, y, theta, gx, gy, ox, oy, r = random_states(300, seed=5)
+    with pytest.warns(DeprecationWarning, match="scene_label"):
+        old = EXPERT.theta_rep_label(x, y, theta, gx, gy, ox, oy, r)
+    torch.testing.assert_close(old, theta_rep_label(x, y, theta, gx, gy, ox, oy, r), atol=1e-9, rtol=0)
+    with pytest.warns(DeprecationWarning, match="scene_heading"):
+        old = EXPERT.desired_heading(x, y, gx, gy, ox, oy, r, heading=theta)
+    torch.testing.assert_close(old, EXPERT.scene_heading(one_disc(x, y, theta, gx, gy, ox, oy, r)), atol=1e-9, rtol=0)

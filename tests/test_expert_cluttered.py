@@ -8,6 +8,7 @@ import torch
 from neurofuzzy.world.expert import ScriptedExpert, label_trajectory
 from neurofuzzy.world.metrics import suite_metrics
 from neurofuzzy.world.navigation import RobotConfig, compose, steer
+from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.scenarios import (
     CLUTTERED_TEST_PATH,
     CLUTTERED_TRAIN_PATH,
@@ -27,18 +28,22 @@ def _scene(x, y, theta, goal, discs):
     obs = torch.tensor([discs], dtype=F64).expand(len(x), -1, -1)
     t = lambda v: torch.as_tensor(v, dtype=F64)  # noqa: E731
     n = len(x)
-    return Scene(t(x), t(y), t(theta), t([goal[0]] * n), t([goal[1]] * n), obs[:, 0, 0], obs[:, 0, 1], obs[:, 0, 2],
-                 obs, torch.ones(obs.shape[:2], dtype=torch.bool))  # fmt: skip
+    return Scene(t(x), t(y), t(theta), t([goal[0]] * n), t([goal[1]] * n), Obstacles.from_discs(obs))
 
 
-def test_one_obstacle_scene_is_todays_expert_bit_for_bit():
+def test_one_disc_formula_agrees_with_the_tangent_graph_on_one_disc():
     g = torch.Generator().manual_seed(3)
     x, y, th = (torch.randn(100, generator=g, dtype=F64) * 30 for _ in range(3))
     gx, gy, ox, oy = torch.full_like(x, 60.0), torch.full_like(x, 5.0), torch.full_like(x, 20.0), torch.zeros_like(x)
     r = torch.full_like(x, 6.0)
-    old = EXPERT.theta_rep_label(x, y, th, gx, gy, ox, oy, r)
-    new = EXPERT.scene_label(Scene(x, y, th, gx, gy, ox, oy, r))
-    assert torch.equal(old, new)
+    scene = Scene(x, y, th, gx, gy, Obstacles.disc(ox, oy, r))
+    assert scene.obstacles.single
+    formula = EXPERT.scene_label(scene)  # the module table's formula (the fast path)
+    graph = EXPERT.plan_graph(gx, gy, scene.obstacles.discs, scene.obstacles.disc_mask)
+    # Outside the inflated disc (rho = 6 + margin 2) both plan the same tangent; inside, each recovers its own way.
+    outside = torch.hypot(x - 20.0, y) > 6.0 + EXPERT.margin + 0.1
+    assert int(outside.sum()) > 80
+    torch.testing.assert_close(EXPERT.scene_label(scene, graph)[outside], formula[outside], rtol=0, atol=1e-6)
 
 
 def test_free_line_means_no_repulsion_and_a_blocked_one_heads_for_a_tangent():
@@ -66,15 +71,14 @@ def test_labels_reproduce_the_experts_steering_through_the_law():
 
 def test_a_shared_graph_gives_the_same_label_as_a_graph_per_state():
     s = generate_cluttered(6, seed=8)
-    obs, mask = s.padded_obstacles()
-    graph = EXPERT.plan_graph(s.goal_x, s.goal_y, obs, mask)
+    world = s.obstacles()
+    graph = EXPERT.plan_graph(s.goal_x, s.goal_y, world.discs, world.disc_mask)
     g = torch.Generator().manual_seed(0)
     rows = torch.arange(6).repeat_interleave(20)
     x = s.start_x[rows] + 30 * torch.rand(120, generator=g, dtype=F64)
     y = s.start_y[rows] + 30 * torch.rand(120, generator=g, dtype=F64)
     th = torch.rand(120, generator=g, dtype=F64) * 6 - 3
-    scene = Scene(x, y, th, s.goal_x[rows], s.goal_y[rows], s.obstacle_x[rows], s.obstacle_y[rows],
-                  s.obstacle_r[rows], obs[rows], mask[rows])  # fmt: skip
+    scene = Scene(x, y, th, s.goal_x[rows], s.goal_y[rows], world.select(rows))
     shared = EXPERT.scene_label(scene, graph, rows)
     alone = EXPERT.scene_label(scene)
     torch.testing.assert_close(shared, alone, rtol=0, atol=1e-9)
@@ -98,7 +102,7 @@ def test_shipped_cluttered_drives_are_the_experts_own():
     suite = load_scenarios(CLUTTERED_TRAIN_PATH).select(seeded_subset(300, 40, 0))
     mine = data.scenarios()
     assert mine.n_obstacles.tolist() == suite.n_obstacles.tolist()
-    torch.testing.assert_close(mine.padded_obstacles()[0], suite.padded_obstacles()[0], atol=1e-4, rtol=0)
+    torch.testing.assert_close(mine.obstacles().discs, suite.obstacles().discs, atol=1e-4, rtol=0)
     assert sum(p.stat().st_size for p in demos.glob("cluttered-train-*.csv")) < 6_000_000
 
 

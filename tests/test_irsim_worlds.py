@@ -34,8 +34,8 @@ def assert_same_suite(a: Scenarios, b: Scenarios) -> None:
     assert a.ids == b.ids
     for name, t in a.tensors().items():
         torch.testing.assert_close(getattr(b, name), t, rtol=0, atol=1e-12, msg=name)
-    oa, ma = a.padded_obstacles()
-    ob, mb = b.padded_obstacles()
+    oa, ma = a.obstacles()[:2]
+    ob, mb = b.obstacles()[:2]
     assert torch.equal(ma, mb)
     torch.testing.assert_close(ob[mb], oa[ma], rtol=0, atol=1e-12)
 
@@ -57,7 +57,7 @@ def test_irsim_reads_a_converted_world_as_written(tmp_path):
         assert robot.state[:3, 0].tolist() == pytest.approx([float(s.start_x[0]), float(s.start_y[0]),
                                                              float(s.start_theta[0])])  # fmt: skip
         assert robot.kf.wheelbase == 2.0 and robot.vel_max[1, 0] == pytest.approx(math.radians(30))
-        obs, mask = s.padded_obstacles()
+        obs, mask = s.obstacles()[:2]
         circles = sorted((o.geometry.centroid.x, o.geometry.centroid.y, o.radius) for o in env.obstacle_list)
         expect = sorted(tuple(r) for r in obs[0][mask[0]].tolist())
         assert len(circles) == len(expect)

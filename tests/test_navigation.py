@@ -8,13 +8,15 @@ from hypothesis import strategies as st
 from neurofuzzy.world.navigation import (
     RobotConfig,
     attraction_angle,
-    command,
+    command_scene,
     compose,
     invert_steering,
-    perceive,
+    perceive_scene,
     steer,
     wrap_angle,
 )
+from neurofuzzy.world.obstacles import Obstacles
+from neurofuzzy.world.scene import Scene
 
 F64 = torch.float64
 CFG = RobotConfig()
@@ -22,6 +24,11 @@ CFG = RobotConfig()
 
 def t(*values):
     return torch.tensor(values, dtype=F64)
+
+
+def perceive(x, y, theta, ox, oy, r, config):
+    """The one-disc scene's perception (the goal plays no part in it)."""
+    return perceive_scene(Scene(x, y, theta, x, y, Obstacles.disc(ox, oy, r)), config)
 
 
 @settings(max_examples=200, deadline=None)
@@ -82,7 +89,9 @@ def test_command_ignores_the_controller_where_the_obstacle_is_unseen():
     # Two robots heading +x to a target at (100, 0): one sees an obstacle ahead, one has it behind.
     x, y, th = t(0.0, 0.0), t(0.0, 0.0), t(0.0, 0.0)
     gx, gy = t(100.0, 100.0), t(0.0, 0.0)
-    cmd = command(constant, x, y, th, gx, gy, t(20.0, -20.0), t(1.0, 1.0), t(3.0, 3.0), CFG)
+    cmd = command_scene(
+        constant, Scene(x, y, th, gx, gy, Obstacles.disc(t(20.0, -20.0), t(1.0, 1.0), t(3.0, 3.0))), CFG
+    )
     assert cmd.seen.tolist() == [True, False]
     assert cmd.theta_rep.tolist() == [50.0, 0.0]
     assert cmd.phi[1].item() == 0.0  # heading at the target already, no repulsion

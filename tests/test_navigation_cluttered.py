@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from neurofuzzy.world.navigation import RobotConfig, command, command_scene, perceive, perceive_scene
+from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.scene import Scene
 
 CFG = RobotConfig()
@@ -15,8 +16,7 @@ F64 = torch.float64
 def scene(obstacles, x=0.0, y=0.0, theta=0.0, goal=(100.0, 0.0)):
     obs = torch.tensor([obstacles], dtype=F64)  # (1, K, 3)
     t = lambda v: torch.tensor([v], dtype=F64)  # noqa: E731
-    return Scene(t(x), t(y), t(theta), t(goal[0]), t(goal[1]), obs[:, 0, 0], obs[:, 0, 1], obs[:, 0, 2], obs,
-                 torch.ones(obs.shape[:2], dtype=torch.bool))  # fmt: skip
+    return Scene(t(x), t(y), t(theta), t(goal[0]), t(goal[1]), Obstacles.from_discs(obs))
 
 
 def test_nearest_surface_in_view_is_chosen_by_hand():
@@ -35,25 +35,36 @@ def test_nothing_in_view_reports_the_nearest_unseen():
 
 def test_padding_is_ignored():
     s = scene([(20.0, 0.0, 5.0), (3.0, 0.0, 1.0)])
-    s = s._replace(obstacle_mask=torch.tensor([[True, False]]))
+    s = s._replace(obstacles=s.obstacles._replace(disc_mask=torch.tensor([[True, False]])))
     assert float(perceive_scene(s, CFG).d_obs[0]) == pytest.approx(15.0)
 
 
-def test_one_obstacle_scene_is_todays_perception_bit_for_bit():
+def test_one_disc_scene_agrees_with_the_padded_disc_code_and_the_deprecated_calls():
     g = torch.Generator().manual_seed(0)
     x, y, th, ox, oy = (torch.randn(200, generator=g, dtype=F64) * 20 for _ in range(5))
     r = torch.rand(200, generator=g, dtype=F64) * 5 + 1
     gx, gy = torch.full_like(x, 50.0), torch.full_like(x, 3.0)
-    a = perceive(x, y, th, ox, oy, r, CFG)
-    b = perceive_scene(Scene(x, y, th, gx, gy, ox, oy, r), CFG)
-    assert all(torch.equal(u, v) for u, v in zip(a, b, strict=True))
+    one = Scene(x, y, th, gx, gy, Obstacles.disc(ox, oy, r))  # the fast path (Obstacles.single)
+    b = perceive_scene(one, CFG)
+    # The same disc twice is no longer "single": the padded disc code must perceive the same.
+    twice = Obstacles.from_discs(one.obstacles.discs.expand(-1, 2, -1))
+    p2 = perceive_scene(one._replace(obstacles=twice), CFG)
+    assert torch.equal(b.seen, p2.seen)
+    torch.testing.assert_close(b.d_obs, p2.d_obs, rtol=0, atol=1e-12)
+    torch.testing.assert_close(b.theta_obs, p2.theta_obs, rtol=0, atol=1e-9)
+    with pytest.warns(DeprecationWarning, match="perceive_scene"):
+        a = perceive(x, y, th, ox, oy, r, CFG)
+    assert torch.equal(a.seen, b.seen)
+    torch.testing.assert_close(a.d_obs, b.d_obs, rtol=0, atol=1e-12)
 
     def constant(z):
         return torch.full((z.shape[0], 1), 30.0, dtype=z.dtype)
 
-    c1 = command(constant, x, y, th, gx, gy, ox, oy, r, CFG)
-    c2 = command_scene(constant, Scene(x, y, th, gx, gy, ox, oy, r), CFG)
-    assert all(torch.equal(u, v) for u, v in zip(c1, c2, strict=True))
+    with pytest.warns(DeprecationWarning, match="command_scene"):
+        c1 = command(constant, x, y, th, gx, gy, ox, oy, r, CFG)
+    c2 = command_scene(constant, one, CFG)
+    for u, v in zip(c1, c2, strict=True):
+        torch.testing.assert_close(u, v, rtol=0, atol=1e-9)
 
 
 def test_several_obstacles_agree_with_perceiving_each_and_taking_the_nearest_seen():
@@ -62,11 +73,12 @@ def test_several_obstacles_agree_with_perceiving_each_and_taking_the_nearest_see
     centres = torch.randn(R, K, 2, generator=g, dtype=F64) * 25
     obs = torch.cat([centres, torch.rand(R, K, 1, generator=g, dtype=F64) * 4 + 0.5], -1)  # (R, K, 3)
     x, y, th = (torch.randn(R, generator=g, dtype=F64) * s for s in (1, 1, 3))
-    s = Scene(x, y, th, x + 50, y, obs[:, 0, 0], obs[:, 0, 1], obs[:, 0, 2], obs, torch.ones(R, K, dtype=torch.bool))
+    s = Scene(x, y, th, x + 50, y, Obstacles.from_discs(obs))
     got = perceive_scene(s, CFG)
     for i in range(R):
         pose = (x[i : i + 1], y[i : i + 1], th[i : i + 1])
-        each = [perceive(*pose, *(obs[i : i + 1, k, j] for j in range(3)), CFG) for k in range(K)]
+        alone = [Obstacles.from_discs(obs[i : i + 1, k : k + 1]) for k in range(K)]  # one disc each
+        each = [perceive_scene(Scene(*pose, x[i : i + 1], y[i : i + 1], w), CFG) for w in alone]
         seen = [(float(p.d_obs[0]), float(p.theta_obs[0])) for p in each if bool(p.seen[0])]
         if seen:
             d, t = min(seen)

@@ -53,10 +53,10 @@ def test_scan_perception_is_geometry_on_disc_worlds_away_from_the_edges():
     checked = 0
     for seed in range(3):
         x, y, th = random_poses(s, seed)
-        obs, mask = s.padded_obstacles()
-        scene = Scene(x, y, th, s.goal_x, s.goal_y, s.obstacle_x, s.obstacle_y, s.obstacle_r, obs, mask)
+        obs, mask = s.obstacles()[:2]
+        scene = Scene(x, y, th, s.goal_x, s.goal_y, Obstacles.from_discs(obs, mask))
         geo = perceive_scene(scene, cfg)
-        scan = perceive_by_scan(scene.obstacle_world(), x, y, th, cfg)
+        scan = perceive_by_scan(scene.obstacles, x, y, th, cfg)
         # Keep the poses where no disc straddles the view's edges (its angular extent, one beam spacing wider,
         # is wholly inside or wholly outside +-90 deg), none is near the range's end, and no two are near a tie.
         dx, dy = obs[..., 0] - x[:, None], obs[..., 1] - y[:, None]

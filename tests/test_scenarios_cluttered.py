@@ -45,7 +45,7 @@ def test_one_and_six_obstacles_round_trip(tmp_path):
     # the one-obstacle rows are written with empty cells and read back as one obstacle
     text = (tmp_path / "mixed.csv").read_text().splitlines()
     assert text[1].endswith("," * 15) and "obstacle6_r" in text[0]
-    obs, mask = back.padded_obstacles()
+    obs, mask = back.obstacles()[:2]
     assert obs.shape == (3, 6, 3) and mask.sum(-1).tolist() == [1, 1, 6]
     assert torch.equal(obs[2, 5], torch.tensor([78.0, 20.0, 6.0], dtype=torch.float64))
 
@@ -77,7 +77,7 @@ def test_bad_groups_name_file_row_and_column(tmp_path, text, row, column, words)
 def test_cluttered_generator_is_seeded_and_keeps_its_promises():
     a, b = generate_cluttered(60, seed=4), generate_cluttered(60, seed=4)
     assert torch.equal(a.extra_obstacles.nan_to_num(), b.extra_obstacles.nan_to_num())
-    obs, mask = a.padded_obstacles()
+    obs, mask = a.obstacles()[:2]
     n = mask.sum(-1)
     assert int(n.min()) >= 2 and int(n.max()) <= 6
     start, goal = torch.stack([a.start_x, a.start_y], -1), torch.stack([a.goal_x, a.goal_y], -1)

@@ -6,8 +6,10 @@ import pytest
 import torch
 
 from neurofuzzy.world.navigation import RobotConfig
+from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.rooms import load_rooms
 from neurofuzzy.world.scenarios import SCENARIO_DIR, load_scenarios
+from neurofuzzy.world.scene import Scene
 from neurofuzzy.world.shape_adapter import shape_labels, shape_optimal_lengths, shape_steering
 from neurofuzzy.world.shape_expert import ShapeExpert
 from neurofuzzy.world.simulator import Outcome, simulate
@@ -73,8 +75,16 @@ def test_scripted_expert_labels_walls_with_the_visibility_graph() -> None:
     lab = label_trajectory(expert, tr, s)
     step, sc = lab.step, lab.scenario
     disc = sc == 0
-    want_disc = expert.theta_rep_label(x[step, sc], y[step, sc], theta[step, sc], s.goal_x[sc], s.goal_y[sc],
-                                       s.obstacle_x[sc], s.obstacle_y[sc], s.obstacle_r[sc])  # fmt: skip
+    want_disc = expert.scene_label(
+        Scene(
+            x[step, sc],
+            y[step, sc],
+            theta[step, sc],
+            s.goal_x[sc],
+            s.goal_y[sc],
+            Obstacles.disc(s.obstacle_x[sc], s.obstacle_y[sc], s.obstacle_r[sc]),
+        )
+    )
     torch.testing.assert_close(lab.targets[disc, 0], want_disc[disc], rtol=0, atol=1e-9)
     shape = ShapeExpert(car, body_radius=BODY_RADIUS)
     rooms = s.select([1, 2])

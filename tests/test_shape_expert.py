@@ -10,6 +10,7 @@ from shapely.geometry import LineString
 
 from neurofuzzy.world.expert import ScriptedExpert
 from neurofuzzy.world.navigation import RobotConfig
+from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.scene import Scene
 from neurofuzzy.world.shape_expert import _PLANS, ShapeExpert, drive, expert_heading
 from neurofuzzy.world.shape_geometry import world_from_shapes
@@ -46,8 +47,7 @@ def test_matches_the_disc_expert_on_discs() -> None:
     x, y, th = _t(0.0, 20.0, 30.0, 85.0, 50.0), _t(0.0, -15.0, 10.0, 0.0, -5.0), torch.zeros(5, dtype=F64)
     got = ShapeExpert().heading(x, y, th, ShapeExpert().plan(goal, world))
     obs = torch.tensor(discs, dtype=F64)
-    scene = Scene(x, y, th, goal[:, 0], goal[:, 1], obs[:, 0, 0], obs[:, 0, 1], obs[:, 0, 2], obs,
-                  torch.ones(5, 3, dtype=torch.bool))  # fmt: skip
+    scene = Scene(x, y, th, goal[:, 0], goal[:, 1], Obstacles.from_discs(obs))
     want = ScriptedExpert().scene_heading(scene)
     assert float((want.abs() > 0.05).sum()) >= 2  # some go round an obstacle
     torch.testing.assert_close(torch.cos(got), torch.cos(want), rtol=0, atol=1e-7)

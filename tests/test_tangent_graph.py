@@ -75,7 +75,7 @@ def test_one_disc_equals_the_formula():
 
 def test_padding_is_ignored_and_batches_agree():
     c = generate_cluttered(40, seed=3)
-    obs, mask = c.padded_obstacles()
+    obs, mask = c.obstacles()[:2]
     start, goal = torch.stack([c.start_x, c.start_y], -1), torch.stack([c.goal_x, c.goal_y], -1)
     batched = shortest_path_lengths(start, goal, obs, mask)
     for i in range(0, 40, 7):

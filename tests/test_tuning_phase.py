@@ -51,7 +51,7 @@ def refuse_the_expert(monkeypatch):
     def refuse(*args, **kwargs):
         raise AssertionError("the scripted expert was called")
 
-    for name in ("desired_heading", "heading_for", "steering", "theta_rep_label"):
+    for name in ("_one_disc_heading", "scene_heading", "heading_for", "steering", "desired_heading", "theta_rep_label"):
         monkeypatch.setattr(expert_module.ScriptedExpert, name, refuse)
     monkeypatch.setattr(expert_module, "label_trajectory", refuse)
     monkeypatch.setattr(expert_module, "drive", refuse)

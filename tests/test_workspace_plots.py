@@ -21,7 +21,7 @@ def test_every_obstacle_is_drawn_to_scale():
     res = simulate(s, steering=ScriptedExpert().steering, record=True)
     for i in range(3):
         fig = plot_workspace(s, {"expert": res.trajectory}, index=i)
-        obs, mask = s.select(i).padded_obstacles()
+        obs, mask = s.select(i).obstacles()[:2]
         want = sorted(((float(x), float(y)), float(r)) for (x, y, r), m in zip(obs[0], mask[0], strict=True) if m)
         assert _discs(fig) == want and len(want) >= 2
     assert len(_discs(plot_workspace(load_scenarios(TEST_PATH), index=0))) == 1

@@ -81,6 +81,7 @@ from neurofuzzy.world.navigation import (
     steer,
     wrap_angle,
 )
+from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.scenarios import Scenarios, generate_cluttered, load_scenarios
 from neurofuzzy.world.scene import Scene
 from neurofuzzy.world.simulator import Outcome
@@ -307,8 +308,8 @@ def _index(value: Any, n: int) -> int:
 
 def _scenario_table(s: Scenarios) -> list[tuple[str, tuple[float, float, float], tuple[float, float], list]]:
     """Every scenario as plain floats: (id, start pose, goal, [(x, y, r), ...])."""
-    obs, mask = s.padded_obstacles()
-    obs, mask = obs.to("cpu", torch.float64).tolist(), mask.to("cpu").tolist()
+    world = s.obstacles()
+    obs, mask = world.discs.to("cpu", torch.float64).tolist(), world.disc_mask.to("cpu").tolist()
     cols = [getattr(s, c).to("cpu", torch.float64).tolist() for c in ("start_x", "start_y", "start_theta",
                                                                        "goal_x", "goal_y")]  # fmt: skip
     return [
@@ -369,7 +370,8 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
         self.single_action_space = _action_space(action_type, config)
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
-        self._obstacles, self._mask = self.suite.padded_obstacles()  # (S, K, 3), (S, K)
+        world = self.suite.obstacles()  # the discs (this env's worlds; shapes are the one-robot env's)
+        self._world = Obstacles.from_discs(world.discs, world.disc_mask).columnar()  # (S, K, 3), (S, K)
 
     def _draw(self, which: torch.Tensor) -> None:
         """New scenarios for the robots in ``which`` (bool ``(N,)``)."""
@@ -386,8 +388,7 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
 
     def _scene(self) -> Scene:
         s, i = self.suite, self.index
-        return Scene(self.x, self.y, self.theta, s.goal_x[i], s.goal_y[i], s.obstacle_x[i], s.obstacle_y[i],
-                     s.obstacle_r[i], self._obstacles[i], self._mask[i])  # fmt: skip
+        return Scene(self.x, self.y, self.theta, s.goal_x[i], s.goal_y[i], self._world.select(i))
 
     def _observe(self, scene: Scene) -> tuple[np.ndarray, Any]:
         p = perceive_scene(scene, self.config)
@@ -453,7 +454,6 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
 
 def _scan_view(obstacles: list, x: float, y: float, theta: float, config: RobotConfig) -> tuple[float, float, bool]:
     """(theta_obs deg, d_obs units, seen) of one robot through the simulated range sensor, among its discs."""
-    from neurofuzzy.world.obstacles import Obstacles
     from neurofuzzy.world.range_sensor import perceive_by_scan
 
     discs = torch.tensor([list(o) for o in obstacles], dtype=torch.float64).reshape(1, -1, 3)

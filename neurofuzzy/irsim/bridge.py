@@ -52,6 +52,7 @@ from neurofuzzy.world.navigation import (
     perceive_scene,
     steer,
 )
+from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.scene import Scene
 
 DTYPE = torch.float64
@@ -101,9 +102,7 @@ class ExpertPolicy:
     def __call__(self, obs: Observation) -> tuple[torch.Tensor, torch.Tensor]:
         if obs.discs is None:
             raise ValueError("the scripted expert plans among static circles only; a world has other obstacles")
-        d = obs.discs
-        scene = Scene(obs.x, obs.y, obs.theta, obs.goal_x, obs.goal_y, d[:, 0, 0], d[:, 0, 1], d[:, 0, 2], d,
-                      obs.disc_mask)  # fmt: skip
+        scene = Scene(obs.x, obs.y, obs.theta, obs.goal_x, obs.goal_y, Obstacles.from_discs(obs.discs, obs.disc_mask))
         return self.expert.steering(scene), torch.full_like(obs.x, math.nan)
 
 
@@ -292,7 +291,7 @@ def _perceive(worlds: list[_World], config: RobotConfig) -> Perception:
             obs[i, : len(t)], mask[i, : len(t)] = t, True
         x, y, th = (torch.tensor([getattr(w, a) for w in worlds], dtype=DTYPE) for a in ("x", "y", "theta"))
         gx, gy = (torch.tensor([w.goal[i] for w in worlds], dtype=DTYPE) for i in (0, 1))
-        scene = Scene(x, y, th, gx, gy, obs[:, 0, 0], obs[:, 0, 1], obs[:, 0, 2], obs, mask)
+        scene = Scene(x, y, th, gx, gy, Obstacles.from_discs(obs, mask))
         return perceive_scene(scene, config)
     if all(w.stepper is not None for w in worlds):  # the static stepper's arrays, no message round trip
         first = worlds[0].stepper.lidar

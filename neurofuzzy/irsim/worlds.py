@@ -91,7 +91,8 @@ def scenario_worlds(
 ) -> list[dict[str, Any]]:
     """One world dict per scenario (its discs as IR-SIM circles)."""
     s = scenarios.to("cpu", torch.float64)
-    obs, mask = s.padded_obstacles()
+    world = s.obstacles()
+    obs, mask = world.discs, world.disc_mask
     worlds = []
     for i, name in enumerate(s.ids):
         discs = [circle(*obs[i, k].tolist()) for k in range(obs.shape[1]) if bool(mask[i, k])]

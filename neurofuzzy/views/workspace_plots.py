@@ -39,7 +39,8 @@ def _xy(path: PathLike, index: int) -> tuple[np.ndarray, np.ndarray]:
 
 def scenario_obstacles(scenarios: Scenarios, index: int = 0) -> list[tuple[float, float, float]]:
     """Every obstacle ``(x, y, r)`` of scenario ``index`` (the first, then the others of a cluttered file)."""
-    obs, mask = scenarios.select(index).padded_obstacles()
+    world = scenarios.select(index).obstacles()
+    obs, mask = world.discs, world.disc_mask
     return [tuple(float(v) for v in o) for o, m in zip(obs[0], mask[0], strict=True) if m]
 
 

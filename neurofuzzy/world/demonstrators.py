@@ -105,9 +105,10 @@ class DemonstratorPolicy:
         """The heading ``(R,)`` (rad) it means to hold."""
         theta_des = self.expert.heading_for(st)
         theta_att = attraction_angle(st.x, st.y, st.goal_x, st.goal_y)
-        to_centre = torch.atan2(st.obstacle_y - st.y, st.obstacle_x - st.x)
-        d = torch.hypot(st.x - st.obstacle_x, st.y - st.obstacle_y)
-        rho = st.obstacle_r + self.car.robot_radius + self.who.margin
+        ox, oy, r = st.obstacles.first_disc()  # the one-obstacle suites these demonstrators drive
+        to_centre = torch.atan2(oy - st.y, ox - st.x)
+        d = torch.hypot(st.x - ox, st.y - oy)
+        rho = r + self.car.robot_radius + self.who.margin
         blocked = wrap_angle(theta_des - theta_att).abs() > 1e-9
         outside = d > rho
         if self.far.any():
@@ -119,7 +120,7 @@ class DemonstratorPolicy:
             mirror = self.far & blocked & outside & (expert_side != self.side) & (self.side != 0)
             theta_des = torch.where(mirror, wrap_angle(2 * to_centre - theta_des), theta_des)
         if self.who.late_distance:
-            far_away = (d - st.obstacle_r) > self.who.late_distance
+            far_away = (d - r) > self.who.late_distance
             theta_des = torch.where(far_away, theta_att, theta_des)
         return theta_des
 

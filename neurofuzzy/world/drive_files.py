@@ -45,6 +45,7 @@ from neurofuzzy.atomic import atomic_path
 from neurofuzzy.world.drive_scans import read_scan_file, scan_path, write_scan_file
 from neurofuzzy.world.heading_check import heading_mismatch
 from neurofuzzy.world.laser_scan import LaserScan
+from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.scene import Scene
 from neurofuzzy.world.table_files import MAGNITUDE_LIMIT, MAGNITUDE_TEXT, delimiter_problem, not_a_regular_file, plain
 
@@ -128,17 +129,14 @@ class Drive:
 
     def scene_at(self) -> Scene:
         """Every row's pose with the drive's target and obstacles, a :class:`~neurofuzzy.world.scene.Scene` of
-        ``(T,)`` tensors (obstacles ``(T, K, 3)`` when there are several)."""
+        ``(T,)`` poses whose :class:`~neurofuzzy.world.obstacles.Obstacles` hold the drive's discs ``(T, K, 3)``
+        (the file's obstacle columns, converted here once)."""
         if not self.has_geometry:
             raise DriveFileError(f"{self.path}: the drive holds no obstacle geometry (a sensor drive)")
-        first = [self.scene(c) for c in ("obstacle_x", "obstacle_y", "obstacle_r")]
-        obstacles = mask = None
-        if self.extra_obstacles:
-            table = torch.tensor([[self.obstacle_x, self.obstacle_y, self.obstacle_r], *self.extra_obstacles],
-                                 dtype=self.t.dtype)  # (K, 3)  # fmt: skip
-            obstacles = table.expand(len(self), -1, -1)
-            mask = torch.ones(obstacles.shape[:2], dtype=torch.bool)
-        return Scene(self.x, self.y, self.theta, self.scene("goal_x"), self.scene("goal_y"), *first, obstacles, mask)
+        table = torch.tensor([[self.obstacle_x, self.obstacle_y, self.obstacle_r], *self.extra_obstacles],
+                             dtype=self.t.dtype)  # (K, 3)  # fmt: skip
+        world = Obstacles.from_discs(table.expand(len(self), -1, -1))
+        return Scene(self.x, self.y, self.theta, self.scene("goal_x"), self.scene("goal_y"), world)
 
     def scene(self, name: str) -> torch.Tensor:
         """A constant column (e.g. ``"goal_x"``) broadcast to ``(T,)``."""

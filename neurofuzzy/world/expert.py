@@ -55,6 +55,7 @@ from neurofuzzy.world.geometry import tangent_arc_tangent
 from neurofuzzy.world.navigation import (
     DEFAULT_CONFIG,
     RobotConfig,
+    _deprecated,
     attraction_angle,
     steer,
     theta_rep_for_heading,
@@ -115,7 +116,27 @@ class ScriptedExpert:
         obstacle_r: torch.Tensor,
         heading: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """theta_des ``(R,)``, rad: the heading the expert wants at position ``(x, y)`` (see the module table).
+        """Deprecated (the loose one-obstacle form): :meth:`scene_heading` of a one-disc
+        :class:`~neurofuzzy.world.scene.Scene`. theta_des ``(R,)``, rad; all arguments broadcast."""
+        _deprecated(
+            "ScriptedExpert.desired_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r)",
+            "ScriptedExpert.scene_heading(Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(...)))",
+        )
+        return self._one_disc_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r, heading)
+
+    def _one_disc_heading(
+        self,
+        x: torch.Tensor,
+        y: torch.Tensor,
+        goal_x: torch.Tensor,
+        goal_y: torch.Tensor,
+        obstacle_x: torch.Tensor,
+        obstacle_y: torch.Tensor,
+        obstacle_r: torch.Tensor,
+        heading: torch.Tensor | None,
+    ) -> torch.Tensor:
+        """The one-disc kernel, theta_des ``(R,)``, rad: the heading the expert wants at position ``(x, y)`` (see
+        the module table).
 
         All arguments broadcast (e.g. a ``(T, R)`` trajectory against ``(R,)`` scenarios). theta_des depends on
         the position only, except at a tie — robot, obstacle centre and target in line (sin of the angle at
@@ -167,16 +188,14 @@ class ScriptedExpert:
         """theta_des ``(S,)``, rad, for a :class:`~neurofuzzy.world.scene.Scene` with any number of obstacles.
 
         ``graph`` (from :meth:`plan_graph` for R scenes) and ``rows`` ``(S,)`` (which of them each pose is in)
-        let many poses share one plan; by default the graph is built for the scene itself. A one-obstacle
-        scene without ``graph`` is :meth:`desired_heading`, bit for bit.
+        let many poses share one plan; by default the graph is built for the scene's discs. A one-disc scene
+        (:attr:`~neurofuzzy.world.obstacles.Obstacles.single`) without ``graph`` runs the table's formula.
         """
-        if graph is None and scene.single:
-            return self.desired_heading(
-                scene.x, scene.y, scene.goal_x, scene.goal_y, scene.obstacle_x, scene.obstacle_y, scene.obstacle_r,
-                heading=scene.theta,
-            )  # fmt: skip
+        if graph is None and scene.obstacles.single:
+            return self._one_disc_heading(scene.x, scene.y, scene.goal_x, scene.goal_y, *scene.obstacles.first_disc(),
+                                          scene.theta)  # fmt: skip
         if graph is None:
-            graph = self.plan_graph(scene.goal_x, scene.goal_y, *scene.padded())
+            graph = self.plan_graph(scene.goal_x, scene.goal_y, scene.obstacles.discs, scene.obstacles.disc_mask)
         rows_ = torch.arange(scene.x.shape[0], device=scene.x.device) if rows is None else rows
         pos = torch.stack([scene.x, scene.y], dim=-1)  # (S, 2)
         centres, rho, mask = graph.centres[rows_], graph.radii[rows_], graph.mask[rows_]  # (S, K, ...)
@@ -210,7 +229,7 @@ class ScriptedExpert:
         obstacles; the plan of a cluttered suite is built once and reused while the obstacles are the same).
         Robots among walls or polygons follow the visibility-graph plan round the body's covering disc
         (:func:`neurofuzzy.world.shape_adapter.scripted_heading`); the others the disc code below."""
-        if state.world is not None and state.world.has_segments:
+        if state.obstacles.has_segments:
             from neurofuzzy.world.shape_adapter import scripted_heading
 
             rows, shaped = scripted_heading(self.config, self.margin, self.recovery_gain, state)
@@ -220,21 +239,13 @@ class ScriptedExpert:
         return self._disc_heading(state)
 
     def _disc_heading(self, state: RobotState) -> torch.Tensor:
-        if not state.single:
+        if not state.obstacles.single:
             return self.scene_heading(state, self._cached_graph(state))
-        return self.desired_heading(
-            state.x,
-            state.y,
-            state.goal_x,
-            state.goal_y,
-            state.obstacle_x,
-            state.obstacle_y,
-            state.obstacle_r,
-            heading=state.theta,
-        )
+        return self._one_disc_heading(state.x, state.y, state.goal_x, state.goal_y, *state.obstacles.first_disc(),
+                                      state.theta)  # fmt: skip
 
     def _cached_graph(self, state: RobotState) -> TangentGraph:
-        obs, mask = state.padded()
+        obs, mask = state.obstacles.discs, state.obstacles.disc_mask
         # Same tensors (addresses) with the same contents (sums: an in-place edit is noticed) -> same plan.
         key = (obs.data_ptr(), state.goal_x.data_ptr(), tuple(obs.shape), obs.dtype, self,
                float(obs.sum()), float(state.goal_x.sum()), float(state.goal_y.sum()))  # fmt: skip
@@ -259,13 +270,13 @@ class ScriptedExpert:
         obstacle_y: torch.Tensor,
         obstacle_r: torch.Tensor,
     ) -> torch.Tensor:
-        """The repulsive angle ``(R,)`` (deg, positive = clockwise) that makes the navigation law hold the
-        expert's heading from pose ``(x, y, theta)``: ``degrees(wrap(theta_att - theta_des))``.
-
-        Defined in every state, including off the plan and inside the margin; ``theta`` only breaks ties
-        (see :meth:`desired_heading`). All arguments broadcast.
-        """
-        theta_des = self.desired_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r, heading=theta)
+        """Deprecated (the loose one-obstacle form): :meth:`scene_label` of a one-disc
+        :class:`~neurofuzzy.world.scene.Scene`. The repulsive angle ``(R,)`` (deg); all arguments broadcast."""
+        _deprecated(
+            "ScriptedExpert.theta_rep_label(x, y, theta, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r)",
+            "ScriptedExpert.scene_label(Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(...)))",
+        )
+        theta_des = self._one_disc_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r, theta)
         return theta_rep_for_heading(attraction_angle(x, y, goal_x, goal_y), theta_des)
 
 
@@ -282,9 +293,7 @@ class Labels(NamedTuple):
     step: torch.Tensor  # (S,) int64, the trajectory row
 
 
-def label_trajectory(
-    expert: ScriptedExpert, trajectory: Trajectory, scenarios: Scenarios, stride: int = 1
-) -> Labels:
+def label_trajectory(expert: ScriptedExpert, trajectory: Trajectory, scenarios: Scenarios, stride: int = 1) -> Labels:
     """Label every state a recorded run visited with the obstacle seen (rows where the robot was still
     running) with what the expert would have commanded there: the DAgger step "ask the expert".
 
@@ -297,24 +306,21 @@ def label_trajectory(
     steps = torch.arange(tr.x.shape[0], device=tr.x.device).unsqueeze(1)  # (T+1, 1)
     keep = tr.active & tr.seen & (steps % stride == 0)  # (T+1, R)
     step, scenario = keep.nonzero(as_tuple=True)
-    labels = expert.theta_rep_label(
-        tr.x[step, scenario], tr.y[step, scenario], tr.theta[step, scenario],
-        *(getattr(s, c)[scenario] for c in ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")),
-    )  # (S,)  # fmt: skip
-    if s.max_obstacles > 1:  # several obstacles: the graph's label where a scenario has more than one
-        obs, mask = s.padded_obstacles()
-        graph = expert.plan_graph(s.goal_x, s.goal_y, obs, mask)
-        scene = Scene(
-            tr.x[step, scenario], tr.y[step, scenario], tr.theta[step, scenario], s.goal_x[scenario],
-            s.goal_y[scenario], s.obstacle_x[scenario], s.obstacle_y[scenario], s.obstacle_r[scenario],
-        )  # fmt: skip
-        many = mask.sum(-1)[scenario] > 1
+    world = s.obstacles()
+    xs, ys, ths = tr.x[step, scenario], tr.y[step, scenario], tr.theta[step, scenario]
+    gx, gy = s.goal_x[scenario], s.goal_y[scenario]
+    first = (c[scenario] for c in world.first_disc())
+    labels = theta_rep_for_heading(attraction_angle(xs, ys, gx, gy),
+                                   expert._one_disc_heading(xs, ys, gx, gy, *first, ths))  # (S,)  # fmt: skip
+    if world.discs.shape[-2] > 1:  # several obstacles: the graph's label where a scenario has more than one
+        graph = expert.plan_graph(s.goal_x, s.goal_y, world.discs, world.disc_mask)
+        scene = Scene(xs, ys, ths, gx, gy, world.select(scenario))
+        many = world.disc_mask.sum(-1)[scenario] > 1
         labels = torch.where(many, expert.scene_label(scene, graph, scenario), labels)
     if s.shapes is not None:  # among walls or polygons: the visibility-graph expert's label
         from neurofuzzy.world.shape_adapter import scripted_labels
 
-        pick, shaped = scripted_labels(expert.config, expert.margin, expert.recovery_gain, s, tr.x[step, scenario],
-                                       tr.y[step, scenario], tr.theta[step, scenario], scenario)  # fmt: skip
+        pick, shaped = scripted_labels(expert.config, expert.margin, expert.recovery_gain, s, xs, ys, ths, scenario)
         labels = labels.index_put((pick.nonzero().flatten(),), shaped)
     inputs = torch.stack([tr.theta_obs[step, scenario], tr.d_obs[step, scenario]], dim=-1)  # (S, 2)
     return Labels(inputs, labels.unsqueeze(-1), scenario, step)
@@ -358,13 +364,14 @@ def write_drives(
             continue
         x, y, theta, phi = traj.x[rows, r], traj.y[rows, r], traj.theta[rows, r], traj.phi[rows, r]
         s = scenarios.select(r)
-        fixed = ("goal_x", "goal_y", "obstacle_x", "obstacle_y", "obstacle_r")
-        scene = Scene(x, y, theta, *(getattr(s, c).expand_as(x) for c in fixed))
+        world = s.obstacles()  # (1, K, 3) discs
+        scene = Scene(x, y, theta, s.goal_x.expand_as(x), s.goal_y.expand_as(x), world.select(torch.zeros_like(
+            x, dtype=torch.long)))  # fmt: skip
         extra: list[tuple[float, float, float]] = []
         if s.max_obstacles > 1:
-            obs, mask = s.padded_obstacles()
-            extra = [tuple(float(v) for v in o) for o, m in zip(obs[0, 1:], mask[0, 1:], strict=True) if m]
-            graph = expert.plan_graph(s.goal_x, s.goal_y, obs, mask)
+            extra = [tuple(float(v) for v in o) for o, m in zip(world.discs[0, 1:], world.disc_mask[0, 1:],
+                                                                 strict=True) if m]  # fmt: skip
+            graph = expert.plan_graph(s.goal_x, s.goal_y, world.discs, world.disc_mask)
             theta_des = expert.scene_heading(scene, graph, torch.zeros_like(x, dtype=torch.long))
         else:
             theta_des = expert.scene_heading(scene)

@@ -56,15 +56,16 @@ def optimal_lengths(scenarios: Scenarios, config: RobotConfig = DEFAULT_CONFIG) 
     s = scenarios
     start = torch.stack([s.start_x, s.start_y], dim=-1)  # (R, 2)
     goal = torch.stack([s.goal_x, s.goal_y], dim=-1)  # (R, 2)
-    centre = torch.stack([s.obstacle_x, s.obstacle_y], dim=-1).nan_to_num(0.0)  # (R, 2); no first disc: 0
+    world = s.obstacles()
+    obs, mask = world.discs, world.disc_mask  # (R, K, 3), (R, K); padding (an absent first disc too): 0, 0, 0
+    centre = obs[:, 0, :2]  # (R, 2)
     d_s = torch.linalg.vector_norm(start - centre, dim=-1)
     d_g = torch.linalg.vector_norm(goal - centre, dim=-1)
-    first_r = s.obstacle_r.nan_to_num(-config.robot_radius)  # a world of shapes without discs: radius 0
+    first_r = torch.where(mask[:, 0], obs[:, 0, 2], -config.robot_radius)  # a world without discs: radius 0
     radius = torch.minimum(first_r + config.robot_radius, torch.minimum(d_s, d_g))
     one = shortest_path_length(start, goal, centre, radius)
-    if s.max_obstacles == 1:
+    if obs.shape[-2] == 1:
         return _among_shapes(s, one, config)
-    obs, mask = s.padded_obstacles()  # (R, K, 3), (R, K)
     c = obs[..., :2]
     reach = torch.minimum(
         torch.linalg.vector_norm(start[:, None] - c, dim=-1), torch.linalg.vector_norm(goal[:, None] - c, dim=-1)

@@ -20,6 +20,7 @@ The sign conversions between the world frame and the fuzzy variables live in :fu
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, fields
 from typing import Literal, NamedTuple
@@ -178,6 +179,24 @@ class Perception(NamedTuple):
     seen: torch.Tensor  # bool
 
 
+def _perceive_disc(
+    x: torch.Tensor,
+    y: torch.Tensor,
+    theta: torch.Tensor,
+    obstacle_x: torch.Tensor,
+    obstacle_y: torch.Tensor,
+    obstacle_r: torch.Tensor,
+    config: RobotConfig,
+) -> Perception:
+    """The one-disc kernel: bearing and surface distance of the disc ``(R,)`` from pose ``(R,)``."""
+    dx, dy = obstacle_x - x, obstacle_y - y
+    bearing = wrap_angle(torch.atan2(dy, dx) - theta)
+    theta_obs = theta_obs_from_bearing(bearing)
+    d_obs = torch.hypot(dx, dy) - obstacle_r
+    seen = (d_obs <= config.sensor_range) & (theta_obs.abs() <= config.field_of_view_deg)
+    return Perception(theta_obs, d_obs, seen)
+
+
 def perceive(
     x: torch.Tensor,
     y: torch.Tensor,
@@ -187,13 +206,17 @@ def perceive(
     obstacle_r: torch.Tensor,
     config: RobotConfig,
 ) -> Perception:
-    """Bearing and surface distance of the obstacle from pose ``(x, y, theta)``; all ``(R,)``."""
-    dx, dy = obstacle_x - x, obstacle_y - y
-    bearing = wrap_angle(torch.atan2(dy, dx) - theta)
-    theta_obs = theta_obs_from_bearing(bearing)
-    d_obs = torch.hypot(dx, dy) - obstacle_r
-    seen = (d_obs <= config.sensor_range) & (theta_obs.abs() <= config.field_of_view_deg)
-    return Perception(theta_obs, d_obs, seen)
+    """Deprecated (the loose one-obstacle form): :func:`perceive_scene` of
+    ``Scene(x, y, theta, x, y, Obstacles.disc(obstacle_x, obstacle_y, obstacle_r))``; all ``(R,)``."""
+    _deprecated(
+        "perceive(x, y, theta, obstacle_x, obstacle_y, obstacle_r, config)",
+        "perceive_scene(Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(...)), config)",
+    )
+    return _perceive_disc(x, y, theta, obstacle_x, obstacle_y, obstacle_r, config)
+
+
+def _deprecated(old: str, new: str) -> None:
+    warnings.warn(f"{old} is deprecated: use {new} (docs/simulation.md)", DeprecationWarning, stacklevel=3)
 
 
 def perceive_obstacles(
@@ -224,25 +247,29 @@ def perceive_obstacles(
 
 
 def perceive_scene(scene: Scene, config: RobotConfig, generator: torch.Generator | None = None) -> Perception:
-    """What the robot perceives among several obstacles: the **nearest obstacle surface in view**.
+    """What the robot perceives among its obstacles: the **nearest obstacle surface in view**.
 
-    Every obstacle's bearing and surface distance are computed as in :func:`perceive`; among those in view
+    Every obstacle's bearing and surface distance are computed from the pose; among those in view
     (``d_obs <= sensor_range`` and ``abs(theta_obs) <= field_of_view``) the one with the smallest ``d_obs`` is
-    the controller's input. When none is in view, the nearest obstacle is reported with ``seen`` False. With
-    one obstacle per robot (K = 1) this is :func:`perceive` itself, bit for bit. All outputs ``(R,)``.
-    A scene with a ``world`` (shapes) goes through :func:`perceive_obstacles`; ``config.perception == "scan"``
-    perceives through the simulated range sensor instead (:func:`neurofuzzy.world.range_sensor.perceive_by_scan`,
-    its noise drawn from ``generator``).
+    the controller's input. When none is in view, the nearest obstacle is reported with ``seen`` False. All
+    outputs ``(R,)``. The code path follows the obstacles' shape: one disc slot and no segments
+    (:attr:`~neurofuzzy.world.obstacles.Obstacles.single`) runs the paper's one-obstacle formula; discs alone
+    the padded disc code; segments :func:`perceive_obstacles`. ``config.perception == "scan"`` perceives through
+    the simulated range sensor instead (:func:`neurofuzzy.world.range_sensor.perceive_by_scan`, its noise drawn
+    from ``generator``).
     """
+    world = scene.obstacles
     if config.perception == "scan":
         from neurofuzzy.world.range_sensor import perceive_by_scan
 
-        return perceive_by_scan(scene.obstacle_world(), scene.x, scene.y, scene.theta, config, generator)
-    if scene.world is not None:
-        return perceive_obstacles(scene.x, scene.y, scene.theta, scene.world, config)
-    if scene.single:
-        return perceive(scene.x, scene.y, scene.theta, scene.obstacle_x, scene.obstacle_y, scene.obstacle_r, config)
-    obs, mask = scene.padded()  # (R, K, 3), (R, K)
+        return perceive_by_scan(world, scene.x, scene.y, scene.theta, config, generator)
+    if world.has_segments:
+        return perceive_obstacles(scene.x, scene.y, scene.theta, world, config)
+    if world.single:
+        p = _perceive_disc(scene.x, scene.y, scene.theta, *world.first_disc(), config)
+        present = world.disc_mask[..., 0]  # a world without any obstacle sees nothing
+        return Perception(p.theta_obs, torch.where(present, p.d_obs, torch.inf), p.seen & present)
+    obs, mask = world.discs, world.disc_mask  # (R, K, 3), (R, K)
     ox, oy, r = obs[..., 0], obs[..., 1], obs[..., 2]  # (R, K) each; contiguous when built by the simulator
     dx, dy = ox - scene.x.unsqueeze(-1), oy - scene.y.unsqueeze(-1)  # (R, K)
     dist = torch.hypot(dx, dy)
@@ -253,11 +280,10 @@ def perceive_scene(scene: Scene, config: RobotConfig, generator: torch.Generator
     in_view = (d <= config.sensor_range) & (ahead >= dist * cos_fov)
     # One argmin: the nearest in view, else (pushed back by a large offset) the nearest of all.
     k = torch.where(in_view, d, d + 1e6).argmin(dim=-1, keepdim=True)  # (R, 1)
-    p = perceive(
+    return _perceive_disc(
         scene.x, scene.y, scene.theta, ox.gather(-1, k).squeeze(-1), oy.gather(-1, k).squeeze(-1),
         r.gather(-1, k).squeeze(-1), config,
     )  # fmt: skip
-    return p
 
 
 def attraction_angle(x: torch.Tensor, y: torch.Tensor, goal_x: torch.Tensor, goal_y: torch.Tensor) -> torch.Tensor:
@@ -319,21 +345,26 @@ def command(
     obstacle_r: torch.Tensor,
     config: RobotConfig,
 ) -> Command:
-    """The whole law: perceive, ask the repulsive controller, compose with the attraction, steer.
-
-    ``controller`` is any callable ``(B, 2) -> (B, 1)`` (a :class:`~neurofuzzy.TSFuzzyLayer` included); it is
-    called on every robot at once and its output is ignored where the obstacle is unseen. One obstacle per
-    robot; :func:`command_scene` takes a :class:`~neurofuzzy.world.scene.Scene` with several.
-    """
-    return command_scene(controller, Scene(x, y, theta, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r), config)
+    """Deprecated (the loose one-obstacle form): :func:`command_scene` of
+    ``Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(obstacle_x, obstacle_y, obstacle_r))``."""
+    _deprecated(
+        "command(controller, x, y, theta, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r, config)",
+        "command_scene(controller, Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(...)), config)",
+    )
+    scene = Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(obstacle_x, obstacle_y, obstacle_r))
+    return command_scene(controller, scene, config)
 
 
 def command_scene(
     controller: RepulsiveController, scene: Scene, config: RobotConfig, generator: torch.Generator | None = None
 ) -> Command:
-    """:func:`command` for a :class:`~neurofuzzy.world.scene.Scene`: the controller's inputs are those of the
-    nearest obstacle surface in view (:func:`perceive_scene`, ``generator`` for a noisy scan); the law and
-    Table 1 are unchanged."""
+    """The whole law for a :class:`~neurofuzzy.world.scene.Scene`: perceive the nearest obstacle surface in view
+    (:func:`perceive_scene`, ``generator`` for a noisy scan), ask the repulsive controller, compose with the
+    attraction, steer.
+
+    ``controller`` is any callable ``(B, 2) -> (B, 1)`` (a :class:`~neurofuzzy.TSFuzzyLayer` included); it is
+    called on every robot at once and its output is ignored where nothing is seen. The law and Table 1 are the
+    paper's."""
     x, y, theta, goal_x, goal_y = scene.x, scene.y, scene.theta, scene.goal_x, scene.goal_y
     p = perceive_scene(scene, config, generator)
     inputs = torch.stack([p.theta_obs, p.d_obs], dim=-1)  # (R, 2)

@@ -17,6 +17,12 @@ field               shape         meaning (units, world frame REP 103)
 Every function is exact and analytical (no sampling); device and dtype follow the tensors. A polygon's surface
 is its edges: outside it, the distance to the polygon is the distance to its nearest edge; inside it, the
 clearance is that distance negated.
+
+This is the only obstacle type the scene (:class:`~neurofuzzy.world.scene.Scene`), perception, the law, the
+expert, collision, clearance and the simulator pass around. File readers convert their columns to it once
+(:meth:`Obstacles.from_columns`: a scenario's or a drive's ``obstacle_x/_y/_r`` and ``obstacle<k>_*`` groups,
+NaN where absent). The one-disc fast paths are chosen from the shape alone (:attr:`Obstacles.single`: one disc
+slot, no segments).
 """
 
 from __future__ import annotations
@@ -44,6 +50,19 @@ class Obstacles(NamedTuple):
         return cls(discs, mask, discs.new_zeros((r, 0, 4)), mask.new_zeros((r, 0)),
                    torch.zeros((r, 0), dtype=torch.long, device=discs.device))  # fmt: skip
 
+    @classmethod
+    def from_columns(cls, first: torch.Tensor, extra: torch.Tensor | None = None) -> Obstacles:
+        """The discs of the file layout: the first obstacle ``(R, 3)`` ``[x, y, r]`` and the others ``(R, K-1, 3)``
+        (None: none), NaN rows where a world has fewer (padding becomes ``[0, 0, 0]``, masked)."""
+        return cls.from_discs(*pad_discs(first, extra))
+
+    @classmethod
+    def disc(cls, x: torch.Tensor, y: torch.Tensor, r: torch.Tensor) -> Obstacles:
+        """One disc per world from its ``(R,)`` centre and radius (units; all broadcast), stored column by
+        column (:meth:`columnar`)."""
+        x, y, r = torch.broadcast_tensors(x, y, r)
+        return cls.from_discs(torch.stack([x, y, r]).unsqueeze(-1).permute(1, 2, 0))
+
     def with_segments(self, segments: torch.Tensor, mask: torch.Tensor, polygon: torch.Tensor) -> Obstacles:
         """These discs and the given segments ``(R, Ks, 4)``, mask and polygon ids ``(R, Ks)``."""
         return self._replace(segments=segments, segment_mask=mask, polygon=polygon)
@@ -51,6 +70,22 @@ class Obstacles(NamedTuple):
     @property
     def has_segments(self) -> bool:
         return self.segments.shape[-2] > 0
+
+    @property
+    def single(self) -> bool:
+        """True for one disc slot per world and no segments: the one-obstacle code of the paper runs."""
+        return self.discs.shape[-2] == 1 and not self.has_segments
+
+    def first_disc(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``(x, y, r)`` of every world's first disc slot, each ``(R,)`` and contiguous (padding: 0, 0, 0)."""
+        d = self.discs[..., 0, :]
+        return d[..., 0].contiguous(), d[..., 1].contiguous(), d[..., 2].contiguous()
+
+    def columnar(self) -> Obstacles:
+        """The same obstacles with the discs stored as ``(3, R, Kd)`` and viewed as ``(R, Kd, 3)``: each of
+        ``x, y, r`` is a contiguous ``(R, Kd)`` tensor, which the per-step arithmetic reads fastest."""
+        discs = self.discs.permute(2, 0, 1).contiguous().permute(1, 2, 0)
+        return self._replace(discs=discs)
 
     def select(self, rows: torch.Tensor) -> Obstacles:
         """The worlds of ``rows`` ``(S,)`` (int64), e.g. one per visited pose."""
@@ -61,6 +96,20 @@ class Obstacles(NamedTuple):
         d, dm, s, sm, p = self
         return Obstacles(d.to(device=device, dtype=dtype), dm.to(device), s.to(device=device, dtype=dtype),
                          sm.to(device), p.to(device))  # fmt: skip
+
+
+def pad_discs(first: torch.Tensor, extra: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Padded discs ``(R, K, 3)`` and mask ``(R, K)`` from the first obstacle ``(R, 3)`` and the others
+    ``(R, K-1, 3)`` with NaN rows where a world has fewer (the file layout); padding becomes ``[0, 0, 0]``."""
+    first = first.unsqueeze(-2)  # (R, 1, 3)
+    first_present = ~torch.isnan(first).any(dim=-1)  # (R, 1): a world of shapes may have no first disc
+    if not bool(first_present.all()):
+        first = torch.where(first_present.unsqueeze(-1), first, torch.zeros_like(first))
+    if extra is None or extra.shape[-2] == 0:
+        return first, first_present
+    present = ~torch.isnan(extra).any(dim=-1)  # (R, K-1)
+    extra = torch.where(present.unsqueeze(-1), extra, torch.zeros_like(extra))
+    return torch.cat([first, extra], dim=-2), torch.cat([first_present, present], dim=-1)
 
 
 def segments_from_padded(
@@ -123,6 +172,9 @@ def inside_polygon(obstacles: Obstacles, px: torch.Tensor, py: torch.Tensor) -> 
 def clearance(obstacles: Obstacles, px: torch.Tensor, py: torch.Tensor) -> torch.Tensor:
     """``(R,)`` signed distance from the points to the nearest obstacle surface, units: negative inside a disc
     or a polygon (inf in a world without obstacles)."""
+    if obstacles.single:  # one disc each: no (R, 1) detour (the per-step check of one-obstacle suites)
+        ox, oy, r = obstacles.first_disc()
+        return torch.where(obstacles.disc_mask[..., 0], torch.hypot(ox - px, oy - py) - r, torch.inf)
     d = disc_distances(obstacles, px, py).min(dim=-1).values if obstacles.discs.shape[-2] else None
     if not obstacles.has_segments:
         return d if d is not None else torch.full_like(px, torch.inf)

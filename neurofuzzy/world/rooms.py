@@ -258,7 +258,8 @@ def save_rooms(rooms: Sequence[Room], path: str | os.PathLike, prefix: str = "ro
 def load_rooms(path: str | os.PathLike) -> tuple[list[Room], ShapeWorld]:
     """Read a rooms CSV: today's loader for the poses and discs, shapely for the ``obstacles`` column."""
     s = load_scenarios(path)
-    obs, mask = s.padded_obstacles()
+    world = s.obstacles()
+    obs, mask = world.discs, world.disc_mask
     with open(path, newline="", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))
     rooms = []

@@ -53,7 +53,7 @@ import torch
 
 from neurofuzzy.atomic import atomic_path
 from neurofuzzy.shipped import shipped_path
-from neurofuzzy.world.obstacles import Obstacles, clearance, segments_from_padded
+from neurofuzzy.world.obstacles import Obstacles, clearance, pad_discs, segments_from_padded
 from neurofuzzy.world.shapes import parse_shapes, shapes_tensor
 from neurofuzzy.world.table_files import MAGNITUDE_LIMIT, MAGNITUDE_TEXT, delimiter_problem, not_a_regular_file
 
@@ -100,9 +100,10 @@ class ScenarioFileError(ValueError):
 class Scenarios:
     """R scenarios as ``(R,)`` tensors (float64 when loaded or generated); see the module table for units.
 
-    ``obstacle_x, obstacle_y, obstacle_r`` are the first obstacle of every scenario. ``extra_obstacles``
-    ``(R, K-1, 3)`` ``[x, y, r]`` holds the 2nd to K-th, a NaN row where a scenario has fewer (None: one
-    obstacle each). :meth:`padded_obstacles` gives all of them as the simulator's padded ``(R, K)`` batch.
+    The fields are the file's columns: ``obstacle_x, obstacle_y, obstacle_r`` the first obstacle of every
+    scenario, ``extra_obstacles`` ``(R, K-1, 3)`` ``[x, y, r]`` the 2nd to K-th, a NaN row where a scenario has
+    fewer (None: one obstacle each), ``shapes`` the WKT cells. :meth:`obstacles` converts them, once, to the
+    :class:`~neurofuzzy.world.obstacles.Obstacles` that everything downstream takes.
     """
 
     start_x: torch.Tensor
@@ -137,14 +138,15 @@ class Scenarios:
 
     @property
     def needs_world(self) -> bool:
-        """True when a scenario has a shape or no first disc: the simulator then uses :meth:`obstacles`."""
+        """True when a scenario has a shape or no first disc (the simulator does not compact such batches)."""
         return self.shapes is not None or bool(torch.isnan(self.obstacle_r).any())
 
     def obstacles(self) -> Obstacles:
         """Every obstacle as one :class:`~neurofuzzy.world.obstacles.Obstacles` (device and dtype of the
-        scenarios): the discs (an empty first disc masked) and the shapes' segments."""
-        discs, mask = self.padded_obstacles()
-        world = Obstacles.from_discs(discs, mask)
+        scenarios): the discs ``(R, K, 3)`` (padding and an empty first disc masked) and the shapes' segments —
+        the file's columns converted once, for the simulator, the expert and the metrics."""
+        first = torch.stack([self.obstacle_x, self.obstacle_y, self.obstacle_r], dim=-1)  # (R, 3)
+        world = Obstacles.from_columns(first, self.extra_obstacles)
         if self.shapes is None:
             return world
         seg, pid = shapes_tensor(self.shapes, dtype=self.start_x.dtype, device=self.start_x.device)
@@ -152,20 +154,14 @@ class Scenarios:
 
     @property
     def max_obstacles(self) -> int:
-        """K: the largest number of obstacles of any scenario (1 without extra obstacles)."""
+        """K: the largest number of discs of any scenario (1 without extra obstacles)."""
         return 1 if self.extra_obstacles is None else 1 + self.extra_obstacles.shape[1]
 
     @property
     def n_obstacles(self) -> torch.Tensor:
-        """``(R,)`` int64: how many obstacles each scenario has."""
-        return self.padded_obstacles()[1].sum(dim=-1)
-
-    def padded_obstacles(self) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(obstacles (R, K, 3) [x, y, r], mask (R, K))``; padding rows are ``[0, 0, 0]``, mask False."""
-        from neurofuzzy.world.scene import pad_obstacles
-
-        first = torch.stack([self.obstacle_x, self.obstacle_y, self.obstacle_r], dim=-1)  # (R, 3)
-        return pad_obstacles(first, self.extra_obstacles)
+        """``(R,)`` int64: how many discs each scenario has."""
+        first = torch.stack([self.obstacle_x, self.obstacle_y, self.obstacle_r], dim=-1)
+        return pad_discs(first, self.extra_obstacles)[1].sum(dim=-1)
 
     def _extra(self, fn) -> dict:  # noqa: ANN001 - applies fn to extra_obstacles when there are any
         return {} if self.extra_obstacles is None else {"extra_obstacles": fn(self.extra_obstacles)}

@@ -67,7 +67,7 @@ def _suite_key(tag: object, scenarios: Scenarios) -> tuple:
     goal = torch.stack([scenarios.goal_x, scenarios.goal_y], dim=-1)
     start = torch.stack([scenarios.start_x, scenarios.start_y], dim=-1)
     return (tag, tuple(scenarios.shapes or ()), _fingerprint(goal), _fingerprint(start),
-            _fingerprint(scenarios.padded_obstacles()[0]), goal.dtype, str(goal.device))  # fmt: skip
+            _fingerprint(scenarios.obstacles().discs), goal.dtype, str(goal.device))  # fmt: skip
 
 
 def suite_plan(expert: ShapeExpert, scenarios: Scenarios) -> VisibilityGraph:
@@ -85,7 +85,7 @@ def shape_steering(expert: ShapeExpert) -> Callable[[Scene], torch.Tensor]:
 
     def policy(state: Scene) -> torch.Tensor:
         goal = torch.stack([state.goal_x, state.goal_y], dim=-1)
-        world = world_from_obstacles(state.obstacle_world())
+        world = world_from_obstacles(state.obstacles)
         return steer(expert_heading(state.x, state.y, state.theta, goal, world, expert), state.theta, expert.config)
 
     return policy
@@ -114,7 +114,7 @@ def scripted_heading(config: RobotConfig, margin: float, recovery_gain: float, s
         torch.Tensor, torch.Tensor]:  # fmt: skip
     """For the scripted expert driving a suite: ``(rows, theta_des)``, the robots whose world holds segments
     ``(S,)`` int64 and their desired heading ``(S,)`` rad (plan cached while the worlds stay the same)."""
-    world = state.obstacle_world()
+    world = state.obstacles
     rows = world.segment_mask.any(dim=-1).nonzero().flatten()
     if not rows.numel():
         return rows, state.x.new_empty(0)

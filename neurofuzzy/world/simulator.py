@@ -1,11 +1,11 @@
 """Batched closed-loop simulation of the paper's car-like robot (eq. 1) among obstacles of any shape.
 
 R robots step together as ``(R,)`` tensors, each with its own start, target and obstacles (a
-:class:`~neurofuzzy.world.scenarios.Scenarios`); one robot is R = 1. Each robot has its own number of obstacles,
-held as a padded ``(R, K)`` batch with a mask (:class:`~neurofuzzy.world.scene.Scene`). The controller sees the
-nearest obstacle surface in view; ``d_obs`` in the termination table is the distance to the **nearest** surface
-of all (seen or not). Scenarios with shapes (WKT polygons, walls) run on
-:class:`~neurofuzzy.world.obstacles.Obstacles`; ``config.perception == "scan"`` perceives through the simulated
+:class:`~neurofuzzy.world.scenarios.Scenarios`); one robot is R = 1. Each robot has its own obstacles, held
+as one :class:`~neurofuzzy.world.obstacles.Obstacles` (discs and segments padded with masks, converted once from
+the scenarios' columns) in a :class:`~neurofuzzy.world.scene.Scene`. The controller sees the nearest obstacle
+surface in view; ``d_obs`` in the termination table is the distance to the **nearest** surface of all (seen or
+not). ``config.perception == "scan"`` perceives through the simulated
 range sensor (:mod:`neurofuzzy.world.range_sensor`), ``config.length > 0`` makes the body a rectangle
 (:mod:`neurofuzzy.world.body`). Collision is swept: the step's chord (or the body's sweep) is checked too, so no
 wall is crossed between two steps. Device and dtype follow the scenarios.
@@ -92,7 +92,8 @@ from neurofuzzy.world.navigation import (
     perceive_scene,
     wrap_angle,
 )
-from neurofuzzy.world.obstacles import Obstacles, chord_hits
+from neurofuzzy.world.obstacles import chord_hits
+from neurofuzzy.world.obstacles import clearance as obstacle_clearance
 from neurofuzzy.world.scenarios import Scenarios
 from neurofuzzy.world.scene import Scene
 
@@ -107,7 +108,7 @@ class Outcome(IntEnum):
 
 
 #: What a steering policy sees: the pose and the scenario, a :class:`~neurofuzzy.world.scene.Scene` of ``(R,)``
-#: tensors (units, rad, world frame) with every obstacle in ``obstacles`` ``(R, K, 3)`` / ``obstacle_mask``.
+#: tensors (units, rad, world frame) with every obstacle in one :class:`~neurofuzzy.world.obstacles.Obstacles`.
 RobotState = Scene
 
 
@@ -215,25 +216,14 @@ class BatchRobots:
         return other
 
     def _adopt(self, s: Scenarios) -> None:
-        """Take the scenarios' targets and obstacles (the per-robot constants of a batch)."""
+        """Take the scenarios' targets and obstacles (the per-robot constants of a batch): the file's columns
+        become one :class:`~neurofuzzy.world.obstacles.Obstacles`, its discs stored column by column."""
         self.scenarios = s
-        if s.max_obstacles > 1:
-            obs, self._mask = s.padded_obstacles()
-            # Stored as (3, R, K) and viewed as (R, K, 3): each of x, y, r is a contiguous (R, K) tensor.
-            self._obstacles = obs.permute(2, 0, 1).contiguous().permute(1, 2, 0)
-        else:
-            self._obstacles = self._mask = None
-        # Scenes of discs alone keep the disc fields (the law's and the expert's code of before, also with the
-        # scan, which builds its obstacles from them); ``_swept`` has every obstacle for the swept collision.
-        self._world = s.obstacles() if s.needs_world else None
-        self._swept = self._world if self._world is not None else Obstacles.from_discs(*s.padded_obstacles())
+        self.obstacles = s.obstacles().columnar()
 
     def state(self) -> RobotState:
         s = self.scenarios
-        return Scene(
-            self.x, self.y, self.theta, s.goal_x, s.goal_y, s.obstacle_x, s.obstacle_y, s.obstacle_r,
-            self._obstacles, self._mask, self._world,
-        )  # fmt: skip
+        return Scene(self.x, self.y, self.theta, s.goal_x, s.goal_y, self.obstacles)
 
     @property
     def active(self) -> torch.Tensor:
@@ -244,20 +234,20 @@ class BatchRobots:
         from ``before``, the previous position), then goal, then timeout."""
         s, c = self.scenarios, self.config
         if c.has_body:
-            clearance = body_clearance(self._swept, self.x, self.y, self.theta, c) - c.robot_radius
+            clearance = body_clearance(self.obstacles, self.x, self.y, self.theta, c) - c.robot_radius
         else:
-            clearance = self.state().clearance() - c.robot_radius
+            clearance = obstacle_clearance(self.obstacles, self.x, self.y) - c.robot_radius
         self.min_clearance = torch.where(moved, torch.minimum(self.min_clearance, clearance), self.min_clearance)
         at_goal = torch.hypot(s.goal_x - self.x, s.goal_y - self.y) <= c.goal_tolerance
         collided = clearance < 0
         if before is not None and c.has_body:
-            collided = collided | swept_body_hits(self._swept, before, self.x, self.y, self.theta, c)
+            collided = collided | swept_body_hits(self.obstacles, before, self.x, self.y, self.theta, c)
         elif before is not None:
             # A chord that meets an obstacle passes within half its length of one of its ends, so only robots
             # that close (at either end) need the swept test; on most steps none is.
             near = moved & (torch.minimum(self._clearance, clearance) <= 0.5 * c.speed * c.dt)
             if bool(near.any()):
-                hit = chord_hits(self._swept, *before, self.x, self.y, c.robot_radius)
+                hit = chord_hits(self.obstacles, *before, self.x, self.y, c.robot_radius)
                 collided = collided | (near & hit)
         self._clearance = torch.where(moved, clearance, self._clearance)
         new = torch.where(
@@ -320,7 +310,7 @@ def simulate(
     Args:
         scenarios: R scenarios; the simulation runs on their device and in their dtype.
         controller: a repulsive controller ``(B, 2) -> (B, 1)`` (e.g. a ``TSFuzzyLayer``), driven through the
-            navigation law :func:`neurofuzzy.world.navigation.command`.
+            navigation law :func:`neurofuzzy.world.navigation.command_scene`.
         steering: instead of ``controller``, a policy ``RobotState -> phi (R,)`` in rad.
         config: the robot and the law's constants.
         record: also return the :class:`Trajectory`.
