@@ -6,7 +6,7 @@ Data (one seeded draw, float64): 20,000 inputs [theta_obs deg, d_obs units] draw
 samples of the shipped demonstrations (``data/demos``: where the robot actually meets the obstacle), each labelled
 with the scripted expert's repulsive angle theta_rep (deg) in one canonical scene — robot at the origin heading
 along +x, target straight ahead 60 units away, the obstacle (radius 8.5, the demos' median) at that bearing and
-surface distance (:meth:`neurofuzzy.world.expert.ScriptedExpert.theta_rep_label`) — plus Gaussian noise of
+surface distance (:meth:`neurofuzzy.world.expert.ScriptedExpert.scene_label`) — plus Gaussian noise of
 1.97 deg. The expert's label is not a function of the two inputs across the demos' scenes (a 10-nearest-neighbour
 fit of the demo labels has a cross-validated RMSE of 8.1 deg), hence the canonical scene. Rows 0-15,999 train,
 16,000-19,999 test; the noise floor is the noise's RMSE on the test rows. The expert's labels jump at
