@@ -78,8 +78,8 @@ class Obstacles(NamedTuple):
 
     def first_disc(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``(x, y, r)`` of every world's first disc slot, each ``(R,)`` and contiguous (padding: 0, 0, 0)."""
-        d = self.discs[..., 0, :]
-        return d[..., 0].contiguous(), d[..., 1].contiguous(), d[..., 2].contiguous()
+        d = self.discs
+        return d[:, 0, 0].contiguous(), d[:, 0, 1].contiguous(), d[:, 0, 2].contiguous()
 
     def columnar(self) -> Obstacles:
         """The same obstacles with the discs stored as ``(3, R, Kd)`` and viewed as ``(R, Kd, 3)``: each of

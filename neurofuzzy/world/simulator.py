@@ -217,9 +217,11 @@ class BatchRobots:
 
     def _adopt(self, s: Scenarios) -> None:
         """Take the scenarios' targets and obstacles (the per-robot constants of a batch): the file's columns
-        become one :class:`~neurofuzzy.world.obstacles.Obstacles`, its discs stored column by column."""
+        become one :class:`~neurofuzzy.world.obstacles.Obstacles`. One disc each is stored column by column, so
+        the one-disc code reads its x, y, r without a copy at every step."""
         self.scenarios = s
-        self.obstacles = s.obstacles().columnar()
+        world = s.obstacles()
+        self.obstacles = world.columnar() if world.single else world
 
     def state(self) -> RobotState:
         s = self.scenarios
