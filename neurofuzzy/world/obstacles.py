@@ -77,9 +77,10 @@ class Obstacles(NamedTuple):
         return self.discs.shape[-2] == 1 and not self.has_segments
 
     def first_disc(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """``(x, y, r)`` of every world's first disc slot, each ``(R,)`` and contiguous (padding: 0, 0, 0)."""
-        d = self.discs
-        return d[:, 0, 0].contiguous(), d[:, 0, 1].contiguous(), d[:, 0, 2].contiguous()
+        """``(x, y, r)`` of every world's first disc slot, each ``(R,)`` (views; contiguous when stored
+        :meth:`columnar`; padding: 0, 0, 0)."""
+        x, y, r = self.discs[:, 0].unbind(-1)
+        return x, y, r
 
     def columnar(self) -> Obstacles:
         """The same obstacles with the discs stored as ``(3, R, Kd)`` and viewed as ``(R, Kd, 3)``: each of
