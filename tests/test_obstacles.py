@@ -155,7 +155,8 @@ def test_world_file_with_shapes_round_trips_and_bad_cells_are_named(tmp_path):
     s = load_scenarios(tmp_path / "w.csv")
     assert s.shapes[0] == box and s.shapes[2] == "" and math.isnan(float(s.obstacle_r[1])) and s.needs_world
     w = s.obstacles()
-    assert w.disc_mask.tolist() == [[True], [False], [True]] and w.segment_mask.sum(-1).tolist() == [4, 3, 0]
+    assert w.disc_mask.tolist() == [[True, False], [False, False], [True, False]]  # an empty slot: not .single
+    assert w.segment_mask.sum(-1).tolist() == [4, 3, 0]
     save_scenarios(s, tmp_path / "again.csv")
     t = load_scenarios(tmp_path / "again.csv")
     assert t.shapes == s.shapes and torch.equal(t.obstacle_x.nan_to_num(), s.obstacle_x.nan_to_num())

@@ -37,11 +37,14 @@ def test_clearance_is_to_the_nearest_surface_by_hand():
 def test_one_disc_fast_path_is_decided_by_shape_and_respects_the_mask():
     one = Obstacles.from_discs(torch.tensor([[[3.0, 4.0, 1.0]], [[0.0, 0.0, 0.0]]], dtype=F64),
                                torch.tensor([[True], [False]]))  # fmt: skip
-    assert one.single
+    assert not one.single and one.discs.shape == (2, 2, 3)  # an absent disc: the masked code, not the fast path
     assert Scene(t(0.0, 0.0), t(0.0, 0.0), t(0.0, 0.0), t(9.0, 9.0), t(9.0, 9.0), one).clearance().tolist() == [
         4.0, math.inf]  # fmt: skip
-    walls = one.with_segments(torch.tensor([[[0.0, 2.0, 1.0, 2.0]]] * 2, dtype=F64), torch.ones(2, 1, dtype=torch.bool),
-                              torch.full((2, 1), -1))  # fmt: skip
+    full = Obstacles.from_discs(torch.tensor([[[3.0, 4.0, 1.0]], [[6.0, 8.0, 2.0]]], dtype=F64))
+    assert full.single and Scene(t(0.0, 0.0), t(0.0, 0.0), t(0.0, 0.0), t(9.0, 9.0), t(9.0, 9.0),
+                                 full).clearance().tolist() == [4.0, 8.0]  # fmt: skip
+    walls = full.with_segments(torch.tensor([[[0.0, 2.0, 1.0, 2.0]]] * 2, dtype=F64),
+                               torch.ones(2, 1, dtype=torch.bool), torch.full((2, 1), -1))  # fmt: skip
     assert not walls.single  # a segment makes the world general, whatever the number of discs
 
 

@@ -266,9 +266,7 @@ def perceive_scene(scene: Scene, config: RobotConfig, generator: torch.Generator
     if world.has_segments:
         return perceive_obstacles(scene.x, scene.y, scene.theta, world, config)
     if world.single:
-        p = _perceive_disc(scene.x, scene.y, scene.theta, *world.first_disc(), config)
-        present = world.disc_mask[..., 0]  # a world without any obstacle sees nothing
-        return Perception(p.theta_obs, torch.where(present, p.d_obs, torch.inf), p.seen & present)
+        return _perceive_disc(scene.x, scene.y, scene.theta, *world.first_disc(), config)
     obs, mask = world.discs, world.disc_mask  # (R, K, 3), (R, K)
     ox, oy, r = obs[..., 0], obs[..., 1], obs[..., 2]  # (R, K) each; contiguous when built by the simulator
     dx, dy = ox - scene.x.unsqueeze(-1), oy - scene.y.unsqueeze(-1)  # (R, K)

@@ -43,9 +43,12 @@ class Obstacles(NamedTuple):
 
     @classmethod
     def from_discs(cls, discs: torch.Tensor, mask: torch.Tensor | None = None) -> Obstacles:
-        """Discs ``(R, Kd, 3)`` (mask ``(R, Kd)``, default all present) and no segments."""
+        """Discs ``(R, Kd, 3)`` (mask ``(R, Kd)``, default all present) and no segments. One slot with some
+        disc absent gets a second, empty slot: :attr:`single` promises every world its one disc."""
         if mask is None:
             mask = torch.ones(discs.shape[:-1], dtype=torch.bool, device=discs.device)
+        elif discs.shape[-2] == 1 and not bool(mask.all()):
+            discs, mask = torch.cat([discs, torch.zeros_like(discs)], dim=-2), torch.cat([mask, mask & False], -1)
         r = discs.shape[0]
         return cls(discs, mask, discs.new_zeros((r, 0, 4)), mask.new_zeros((r, 0)),
                    torch.zeros((r, 0), dtype=torch.long, device=discs.device))  # fmt: skip
@@ -73,7 +76,8 @@ class Obstacles(NamedTuple):
 
     @property
     def single(self) -> bool:
-        """True for one disc slot per world and no segments: the one-obstacle code of the paper runs."""
+        """True for one disc per world (every one present, :meth:`from_discs`) and no segments: the one-obstacle
+        code of the paper runs."""
         return self.discs.shape[-2] == 1 and not self.has_segments
 
     def first_disc(self) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -175,7 +179,7 @@ def clearance(obstacles: Obstacles, px: torch.Tensor, py: torch.Tensor) -> torch
     or a polygon (inf in a world without obstacles)."""
     if obstacles.single:  # one disc each: no (R, 1) detour (the per-step check of one-obstacle suites)
         ox, oy, r = obstacles.first_disc()
-        return torch.where(obstacles.disc_mask[..., 0], torch.hypot(ox - px, oy - py) - r, torch.inf)
+        return torch.hypot(ox - px, oy - py) - r
     d = disc_distances(obstacles, px, py).min(dim=-1).values if obstacles.discs.shape[-2] else None
     if not obstacles.has_segments:
         return d if d is not None else torch.full_like(px, torch.inf)
