@@ -252,7 +252,7 @@ def perceive_scene(scene: Scene, config: RobotConfig, generator: torch.Generator
     Every obstacle's bearing and surface distance are computed from the pose; among those in view
     (``d_obs <= sensor_range`` and ``abs(theta_obs) <= field_of_view``) the one with the smallest ``d_obs`` is
     the controller's input. When none is in view, the nearest obstacle is reported with ``seen`` False. All
-    outputs ``(R,)``. The code path follows the obstacles' shape: one disc slot and no segments
+    outputs ``(R,)``. The code path follows the obstacles' shape: one disc per world and no segments
     (:attr:`~neurofuzzy.world.obstacles.Obstacles.single`) runs the paper's one-obstacle formula; discs alone
     the padded disc code; segments :func:`perceive_obstacles`. ``config.perception == "scan"`` perceives through
     the simulated range sensor instead (:func:`neurofuzzy.world.range_sensor.perceive_by_scan`, its noise drawn
