@@ -6,7 +6,7 @@ Data (one seeded draw, float64): 20,000 inputs [theta_obs deg, d_obs units] draw
 samples of the shipped demonstrations (``data/demos``: where the robot actually meets the obstacle), each labelled
 with the scripted expert's repulsive angle theta_rep (deg) in one canonical scene — robot at the origin heading
 along +x, target straight ahead 60 units away, the obstacle (radius 8.5, the demos' median) at that bearing and
-surface distance (:meth:`neurofuzzy.world.expert.ScriptedExpert.theta_rep_label`) — plus Gaussian noise of
+surface distance (:meth:`neurofuzzy.world.expert.ScriptedExpert.scene_label`) — plus Gaussian noise of
 1.97 deg. The expert's label is not a function of the two inputs across the demos' scenes (a 10-nearest-neighbour
 fit of the demo labels has a cross-validated RMSE of 8.1 deg), hence the canonical scene. Rows 0-15,999 train,
 16,000-19,999 test; the noise floor is the noise's RMSE on the test rows. The expert's labels jump at
@@ -50,6 +50,8 @@ from neurofuzzy.learn.hybrid import fit_layer
 from neurofuzzy.learn.training import FitOptions, TrainConfig, Trainer, TrainingData
 from neurofuzzy.world.drives import load_demonstrations
 from neurofuzzy.world.expert import ScriptedExpert
+from neurofuzzy.world.obstacles import Obstacles
+from neurofuzzy.world.scene import Scene
 
 ROWS, TRAIN_ROWS, VAL_ROWS = 20_000, 16_000, 3_200
 NOISE_DEG = 1.97
@@ -77,10 +79,8 @@ def expert_label(x: torch.Tensor) -> torch.Tensor:
     bearing = torch.deg2rad(-theta_obs)  # world bearing, counter-clockwise; theta_obs is negative = left
     centre = d_obs + RADIUS
     zero = torch.zeros_like(theta_obs)
-    return ScriptedExpert().theta_rep_label(
-        zero, zero, zero, torch.full_like(zero, GOAL_DISTANCE), zero,
-        centre * torch.cos(bearing), centre * torch.sin(bearing), torch.full_like(zero, RADIUS),
-    )  # fmt: skip
+    disc = Obstacles.disc(centre * torch.cos(bearing), centre * torch.sin(bearing), torch.full_like(zero, RADIUS))
+    return ScriptedExpert().scene_label(Scene(zero, zero, zero, torch.full_like(zero, GOAL_DISTANCE), zero, disc))
 
 
 def make_task(seed: int = 0, demos: str = "data/demos") -> Task:
