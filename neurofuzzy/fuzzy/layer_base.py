@@ -142,16 +142,16 @@ class FuzzyLayerBase(nn.Module):
     def log_firing(self, x: torch.Tensor) -> torch.Tensor:
         """Log firing strengths log u_n = sum_m log mu_nm(x_m): ``(B, M) -> (B, N)``.
 
-        Gaussian with two inputs (the robot's): the same operations on the same values as
-        :meth:`log_firing_from_differences`, one ``(B, N)`` slice per input and their sum written out; a ``(B, N, 2)``
-        broadcast and its sum over the last dimension were the slowest steps of a training batch (4x and 10x the
-        cost of the same arithmetic on ``(B, N)``)."""
-        if self.membership != "gaussian" or self.n_inputs != 2:
+        Gaussian: one ``(B, N)`` term per input, summed input by input; a ``(B, N, M)`` broadcast and its sum over
+        the last dimension were the slowest steps of a training batch (4x and 10x the cost of the same arithmetic
+        on ``(B, N)``)."""
+        if self.membership != "gaussian":
             return self.log_firing_from_differences(self.differences(x))
         x, a, b = self.prepare_input(x), self.centres, self.widths
-        t0 = ((x[:, 0:1] - a[:, 0]) / b[:, 0]).square()  # (B, N)
-        t1 = ((x[:, 1:2] - a[:, 1]) / b[:, 1]).square()
-        return -0.5 * (t0 + t1)
+        total = ((x[:, 0:1] - a[:, 0]) / b[:, 0]).square()  # (B, N)
+        for m in range(1, x.shape[1]):
+            total = total + ((x[:, m : m + 1] - a[:, m]) / b[:, m]).square()
+        return -0.5 * total
 
     def log_firing_from_differences(self, diff: torch.Tensor) -> torch.Tensor:
         """Log firing strengths from :meth:`differences`: ``(B, N, M) -> (B, N)``."""

@@ -33,7 +33,6 @@ class ClosedLoopPhases:
                                 lambda: self.aggregation_rollout()[1], cfg.aggregation.backtracks,
                                 cfg.aggregation.tolerance)  # fmt: skip
         st.step = {"step": step, "tries": tries}
-        st.stalled = step == 0
         ref = st.driven["stats"]
         said = " ".join(f"{t['step']:g}: {100 * t['success_rate']:.1f}% / {100 * t['collision_rate']:.1f}%"
                         for t in tries)  # fmt: skip
@@ -60,7 +59,7 @@ class ClosedLoopPhases:
         )  # fmt: skip
         scalars = {f"closed_loop/{k}": float(v) for k, v in metrics.items() if _is_number(v)}
         self._after_checkpoint.append(("on_round_end", st.round, self.layer, scalars))
-        if st.round < cfg.aggregation.rounds and not st.stalled:
+        if st.round < cfg.aggregation.rounds and metrics["step"] > 0:
             st.phase = "aggregate"
         else:
             st.phase = "tune" if cfg.tune.method != "none" else "safety"

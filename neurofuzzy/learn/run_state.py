@@ -55,8 +55,7 @@ class RunState:
     validation: dict[str, Any] = field(default_factory=dict)  # the final controller's validation collisions
     safe: dict[str, Any] = field(default_factory=dict)  # the safety-tuned controller's validation metrics
     driven: dict[str, Any] | None = None  # the controller the last aggregation drove: parameters and stats
-    step: dict[str, Any] = field(default_factory=dict)  # this round's trust-region step (round_step.backtrack)
-    stalled: bool = False  # no step of the last refit was accepted: the aggregation rounds stop
+    step: dict[str, Any] = field(default_factory=dict)  # this round's trust-region step; 0: the rounds stop
 
 
 @dataclass
