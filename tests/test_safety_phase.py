@@ -12,6 +12,7 @@ from neurofuzzy.learn.safety_phase import UNSAFE_EXIT, SafetyPhase, SafetySettin
 from neurofuzzy.learn.training import TrainConfig, Trainer, TrainingData
 from neurofuzzy.learn.tuning import CMAESTuner, TuneConfig
 from neurofuzzy.train import main
+from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.navigation import DEFAULT_CONFIG
 from neurofuzzy.world.scenarios import SCENARIO_DIR, TRAIN_PATH, load_scenarios
 
@@ -83,6 +84,38 @@ def test_a_safe_controller_prints_no_warning_and_exits_0(unsafe_world, tmp_path,
     assert "WARNING" not in capsys.readouterr().out
     assert json.loads((out / "metrics.json").read_text())["validation"]["collisions"] == 0
     assert unsafe_line({"collisions": 0, "scenarios": 3, "ids": []}) == ""
+
+
+def test_near_misses_are_the_passes_closer_than_the_margin_without_a_collision():
+    layer = build_controller("shared", True, dtype=torch.float64)
+    suite = load_scenarios_text(HEADER + UNSAFE + FREE)
+    result = run_controller(layer, suite, DEFAULT_CONFIG)
+    free_clearance = float(result.min_clearance[1])
+    assert 1.0 < free_clearance < 100.0  # the free scenario passes its disc at a finite distance
+    below = validation_collisions(None, suite, DEFAULT_CONFIG, result, margin=free_clearance + 0.01)
+    above = validation_collisions(None, suite, DEFAULT_CONFIG, result, margin=free_clearance - 0.01)
+    assert below["collisions"] == above["collisions"] == 1 and below["ids"] == ["unsafe-0"]
+    assert below["near_misses"] == 1 and below["near_miss_ids"] == ["free-0"]  # the collision is not one too
+    assert above["near_misses"] == 0 and above["near_miss_ids"] == []
+
+
+def test_a_near_miss_on_validation_starts_the_safety_tuning(unsafe_world, tmp_path, capsys):
+    """Only the free scenario in validation: no collision, but with a margin of 1000 units every pass is too
+    close, so the safety phase runs (and, the tuning suite's unavoidable collision staying, spends its budget);
+    with the margin 0 it does not run."""
+    (unsafe_world / "free.csv").write_text(HEADER + FREE)
+    free = ["--validation-scenarios", str(unsafe_world / "free.csv"), "--safety-generations", "1",
+            "--safety-budget", "1000"]  # fmt: skip
+    for margin, runs in (("1000", True), ("0", False)):
+        out = tmp_path / f"run-{margin}"
+        assert main([*args(unsafe_world, out), *free, "--safety-margin", margin]) == 0
+        validation = json.loads((out / "metrics.json").read_text())["validation"]
+        assert validation["collisions"] == 0 and ("safety_tuning" in validation) == runs
+        assert "WARNING" not in capsys.readouterr().out  # a near miss is not a collision
+        if runs:
+            assert validation["near_misses_kept"] == 1 and validation["near_miss_ids"] == ["free-0"]
+            tuning = validation["safety_tuning"]
+            assert tuning["safety_margin"] == 1000 and tuning["tuning_near_misses_before"] == 1
 
 
 def hard_tuning_suite(layer, n=6):

@@ -166,6 +166,23 @@ def test_collision_costs_more_than_a_slow_success():
     assert float(cost[1]) == pytest.approx(1 - 1 / 1.2)
 
 
+def test_a_near_miss_counts_as_a_collision_in_the_collision_rate():
+    """Four synthetic runs of one candidate: a collision, a pass 0.2 from the surface, one 0.6, one 3.0."""
+    scenarios = load_scenarios(TRAIN_PATH).select([0, 1, 2, 3])
+    result = simulate_population(TSPopulation(*stacked(perturbed_layers(1))), 1, scenarios)
+    goal, hit = int(Outcome.GOAL), int(Outcome.COLLISION)
+    fake = result._replace(
+        outcome=torch.tensor([[hit, goal, goal, goal]], dtype=torch.int8),
+        min_clearance=torch.tensor([[-0.01, 0.2, 0.6, 3.0]], dtype=F64),
+    )
+    rate = {m: float(TaskCost(near_miss=m).terms(fake)["collision_rate"][0]) for m in (0.0, 0.5, 1.0)}
+    assert rate == {0.0: 0.25, 0.5: 0.5, 1.0: 0.75}  # the collision, then the 0.2 pass, then the 0.6 one too
+    plain, strict = TaskCost()(fake), TaskCost(near_miss=0.5)(fake)
+    assert float(strict[0] - plain[0]) == pytest.approx(5 * 0.25)  # one more "collision" of four, weight 5
+    with pytest.raises(ValueError, match="TaskCost.near_miss"):
+        TaskCost(near_miss=-1.0)
+
+
 # --- parametrisations -----------------------------------------------------------------------------------------
 
 

@@ -139,8 +139,9 @@ class ClosedLoopPhases:
         return True
 
     def _safety(self) -> None:
-        """No silent unsafe controller: if the kept controller collides on validation, tune it on the tuning
-        suites (:mod:`neurofuzzy.learn.safety_phase`), then drive validation again."""
+        """No silent unsafe controller: if the kept controller collides on validation or passes closer than the
+        safety margin, tune it on the tuning suites (:mod:`neurofuzzy.learn.safety_phase`), then drive validation
+        again."""
         st, cfg = self.state, self.cfg
         self.layer.load_state_dict(st.best_parameters)
         kept = st.tuned or st.rounds[st.best_round]
@@ -150,15 +151,17 @@ class ClosedLoopPhases:
             kept = self._measured()
             st.safe = dict(kept)
             st.best_parameters = self._parameters()
-        if kept["collision_rate"] == 0:
-            st.validation = {"collisions": 0, "scenarios": len(val), "ids": []}
+        margin = cfg.safety.margin
+        if kept["collision_rate"] == 0 and kept["min_clearance"] >= margin:
+            st.validation = {"collisions": 0, "scenarios": len(val), "ids": [], "near_misses": 0, "near_miss_ids": []}
         else:
-            st.validation = validation_collisions(self.layer, val, cfg.robot, self.validation_result())
+            st.validation = validation_collisions(self.layer, val, cfg.robot, self.validation_result(), margin)
         st.validation["collisions_kept"] = st.validation["collisions"]
-        if st.validation["collisions"] and cfg.safety.tuning:
-            log.info("the kept controller collides in %d of %d validation scenarios: safety tuning on the tuning "
-                     "suites (%d scenarios)", st.validation["collisions"], len(val),
-                     len(self.inputs.tuning_scenarios))  # fmt: skip
+        st.validation["near_misses_kept"] = st.validation["near_misses"]
+        if (st.validation["collisions"] or st.validation["near_misses"]) and cfg.safety.tuning:
+            log.info("the kept controller collides in %d of %d validation scenarios and passes closer than %g in %d "
+                     "more: safety tuning on the tuning suites (%d scenarios)", st.validation["collisions"], len(val),
+                     margin, st.validation["near_misses"], len(self.inputs.tuning_scenarios))  # fmt: skip
             phase = SafetyPhase(self.layer, cfg.safety, self.inputs.tuning_scenarios, cfg.robot, cfg.seed,
                                 margin=cfg.validation.clearance_target)  # fmt: skip
 
@@ -170,12 +173,13 @@ class ClosedLoopPhases:
             metrics = self._measured()
             st.safe = {**metrics, **summary}
             st.best_parameters = self._parameters()
-            after = validation_collisions(self.layer, val, cfg.robot, self.validation_result())
-            st.validation.update(collisions=after["collisions"], ids=after["ids"], safety_tuning=summary)
+            after = validation_collisions(self.layer, val, cfg.robot, self.validation_result(), margin)
+            st.validation.update(after, safety_tuning=summary)
             log.info(
-                "safety tuning (%s; %d generations, tuning-suite collisions %d -> %d): validation success %.1f%%, "
-                "collisions %d of %d, SPL %.3f", summary["stopped"], summary["generations"],
-                summary["tuning_collisions_before"], summary["tuning_collisions_after"],
-                100 * metrics["success_rate"], after["collisions"], len(val), metrics["spl"],
+                "safety tuning (%s; %d generations, tuning-suite collisions %d -> %d, near misses %d -> %d): "
+                "validation success %.1f%%, collisions %d of %d, near misses %d, SPL %.3f", summary["stopped"],
+                summary["generations"], summary["tuning_collisions_before"], summary["tuning_collisions_after"],
+                summary["tuning_near_misses_before"], summary["tuning_near_misses_after"],
+                100 * metrics["success_rate"], after["collisions"], len(val), after["near_misses"], metrics["spl"],
             )  # fmt: skip
         st.phase = "done"

@@ -1,17 +1,22 @@
 """No silent unsafe controller: closed-loop safety tuning of a run's kept controller, on the tuning suites.
 
 After the aggregation rounds (and ``--tune cmaes``) the run drives its kept controller through the validation
-suites. If it collides in any of them, the run does not stop there: it tunes that controller with CMA-ES
+suites. If it collides in any of them, or passes closer than the safety margin (``--safety-margin``, units) to an
+obstacle, the run does not stop there: it tunes that controller with CMA-ES
 (:class:`~neurofuzzy.learn.tuning.CMAESTuner`, the task cost of issue 11 with a heavier collision weight) on the
 **tuning suites** (``--tune-scenarios``: one obstacle, cluttered and stress training suites), never on
-validation, which stays the check it reports. The search works on a *working set*: every tuning scenario the
-controller collides in or passes closer than the clearance margin, plus a seeded sample of the others (so a fix
-of the hard cases is not paid for elsewhere); the best candidate on the working set is kept. Whenever it is
-collision-free there, it drives the whole tuning suites: collision-free there ends the phase, else the new
-collisions join the working set and the search restarts from it. A generation budget (``--safety-generations``,
-sized to keep the default run within its time target) ends it otherwise. The validation suites are then driven
-again and the run reports what they say (:func:`validation_collisions`): ``metrics.json`` ``validation``, the
-last line of ``train.py``, and with ``--require-safe`` exit status 3.
+validation, which stays the check it reports. Within the phase a pass closer than the safety margin is *unsafe*
+and counts as a collision (in the cost's collision rate, the working set and the stop): a controller tuned only
+until its training scenarios were collision-free still grazed validation scenarios it had not seen, by a few
+hundredths of a unit (docs/safety.md), so the phase asks the tuning suites for a margin that leaves room for what
+it has not seen. The search works on a *working set*: every tuning scenario the controller is unsafe in or passes
+closer than the clearance target, plus a seeded sample of the others (so a fix of the hard cases is not paid for
+elsewhere); the best candidate on the working set is kept. Whenever it is safe there, it drives the whole tuning
+suites: safe there ends the phase, else the new unsafe scenarios join the working set and the search restarts
+from it. A generation budget (``--safety-generations``, sized to keep the default run within its time target)
+ends it otherwise. The validation suites are then driven again and the run reports what they say
+(:func:`validation_collisions`): ``metrics.json`` ``validation`` (collisions and near misses), the last line of
+``train.py`` (collisions), and with ``--require-safe`` exit status 3.
 
 Deterministic (seeded CMA-ES, seeded sample, a generation budget rather than a time budget), and resumable
 generation by generation: :meth:`SafetyPhase.run` takes the state :meth:`SafetyPhase.run` last handed to
@@ -63,6 +68,10 @@ class SafetySettings:
                           "target and this many other tuning scenarios",
                           "scenarios", minimum=0, flag="--safety-sample", applies=_enabled,
                           applies_text="--safety-tuning")  # fmt: skip
+    margin: float = setting(0.5, "a pass closer than this to an obstacle is unsafe: on validation it starts the "
+                            "safety tuning as a collision does, and the tuning counts it as a collision on the tuning "
+                            "suites (0: collisions only)", "units", minimum=0, flag="--safety-margin",
+                            applies=_enabled, applies_text="--safety-tuning")  # fmt: skip
     collision: float = setting(20.0, "its cost per unit collision rate (the task cost of --tune, heavier on "
                                "collisions)", "1", minimum=0, flag="--safety-collision-weight", applies=_enabled,
                                applies_text="--safety-tuning")  # fmt: skip
@@ -77,7 +86,7 @@ class SafetySettings:
         check_fields(self)
 
     def cost(self) -> TaskCost:
-        return TaskCost(collision=self.collision)
+        return TaskCost(collision=self.collision, near_miss=self.margin)
 
 
 def validation_collisions(
@@ -85,14 +94,19 @@ def validation_collisions(
     scenarios: Scenarios,
     robot: RobotConfig,
     result: SimulationResult | None = None,
+    margin: float = 0.0,
 ) -> dict[str, Any]:
-    """``{"collisions": k, "scenarios": n, "ids": [...]}``: the validation scenarios ``controller`` collides in
-    (``result``: its drive through ``scenarios``, when it was already simulated; ``controller`` is then unused)."""
+    """``{"collisions": k, "scenarios": n, "ids": [...], "near_misses": m, "near_miss_ids": [...]}``: the
+    validation scenarios ``controller`` collides in, and those it passes closer than ``margin`` (units) without
+    colliding (``result``: its drive through ``scenarios``, when it was already simulated; ``controller`` is then
+    unused)."""
     if result is None:
         result = run_controller(controller, scenarios, robot)
-    outcome = result.outcome.to("cpu")
-    hit = torch.nonzero(outcome == Outcome.COLLISION).flatten().tolist()
-    return {"collisions": len(hit), "scenarios": len(scenarios), "ids": [scenarios.ids[i] for i in hit]}
+    collided = result.outcome.to("cpu") == Outcome.COLLISION
+    near = ~collided & (result.min_clearance.to("cpu") < margin)
+    hit, close = torch.nonzero(collided).flatten().tolist(), torch.nonzero(near).flatten().tolist()
+    return {"collisions": len(hit), "scenarios": len(scenarios), "ids": [scenarios.ids[i] for i in hit],
+            "near_misses": len(close), "near_miss_ids": [scenarios.ids[i] for i in close]}  # fmt: skip
 
 
 def unsafe_line(validation: dict[str, Any]) -> str:
@@ -106,7 +120,7 @@ def unsafe_line(validation: dict[str, Any]) -> str:
 
 
 class SafetyPhase:
-    """CMA-ES on the hard part of the tuning suites until they are collision-free (module docstring).
+    """CMA-ES on the hard part of the tuning suites until they are safe (module docstring).
 
     Args:
         controller: the kept controller, tuned in place.
@@ -114,7 +128,8 @@ class SafetyPhase:
         scenarios: the tuning suites (float64 on the CPU is what the tuner uses).
         robot: the robot and the law.
         seed: the run's seed (CMA-ES and the working set's sample).
-        margin: clearance (units) under which a tuning scenario counts as hard.
+        margin: clearance (units) under which a tuning scenario counts as hard (the clearance target; the
+            safety margin, ``settings.margin``, under which it is unsafe, is smaller).
         parametrisation: θ ↔ controller; default :func:`parametrisation_for`.
     """
 
@@ -144,9 +159,21 @@ class SafetyPhase:
             self._last_drive = (key, (result.outcome[0], result.min_clearance[0]))
         return self._last_drive[1]
 
+    def _unsafe(self, outcome: torch.Tensor, clearance: torch.Tensor) -> torch.Tensor:
+        """``(S,)`` bool: a collision, or a pass closer than the safety margin."""
+        return (outcome == Outcome.COLLISION) | (clearance < self.settings.margin)
+
+    def _counts(self, theta: torch.Tensor) -> tuple[int, int, list[int] | None]:
+        """``(collisions, near misses, working set)`` of θ on the whole tuning suites."""
+        outcome, clearance = self._drive_all(theta)
+        collisions = int((outcome == Outcome.COLLISION).sum())
+        near = int(self._unsafe(outcome, clearance).sum()) - collisions
+        return collisions, near, self._working_set(outcome, clearance)
+
     def _working_set(self, outcome: torch.Tensor, clearance: torch.Tensor) -> list[int]:
-        """Every collision, the ``settings.sample`` closest passes under the margin, and as many of the rest."""
-        collided = outcome == Outcome.COLLISION
+        """Every unsafe run, the ``settings.sample`` closest passes under the clearance target, and as many of
+        the rest."""
+        collided = self._unsafe(outcome, clearance)
         close = torch.nonzero(~collided & (clearance < self.margin)).flatten()
         close = close[torch.argsort(clearance[close])[: self.settings.sample]]
         hard = collided.clone()
@@ -172,25 +199,23 @@ class SafetyPhase:
         ``budget_runs`` bounds the simulated scenario runs (one robot driving one scenario to its end) the
         phase may spend besides ``settings.generations``: a full look at the tuning suites costs S, a
         generation (P + 2) x the working set. Returns a summary: ``generations`` spent, ``restarts``,
-        ``working_set`` size, ``runs`` spent, ``tuning_collisions_before`` / ``_after`` (on the whole tuning
-        suites) and ``stopped`` (why)."""
+        ``working_set`` size, ``runs`` spent, ``tuning_collisions_before`` / ``_after`` and
+        ``tuning_near_misses_before`` / ``_after`` (on the whole tuning suites), and ``stopped`` (why)."""
         budget = budget_runs if budget_runs is not None else float("inf")
         n_all = len(self.scenarios)
         st = dict(saved) if saved is not None else {}
         if not st:
             start = self.param.project(self.param.initial().reshape(1, -1))[0]
             st = {"start": start, "working": [], "restart": 0, "spent": 0, "runs": 0, "tuner": None, "before": None,
-                  "after": None, "stopped": ""}  # fmt: skip
+                  "after": None, "near_before": None, "near_after": None, "stopped": ""}  # fmt: skip
             if budget < 2 * n_all:
                 st["stopped"] = (f"the budget ({budget} scenario runs) does not cover two looks at the {n_all} "
                                  "tuning scenarios")  # fmt: skip
             else:
-                outcome, clearance = self._drive_all(start)
-                before = int((outcome == Outcome.COLLISION).sum())
-                st.update(before=before, working=self._working_set(outcome, clearance), runs=n_all)
-                st["after"] = st["before"]
-                if st["before"] == 0:
-                    st["stopped"] = "the tuning suites are collision-free already"
+                before, near, working = self._counts(start)
+                st.update(before=before, after=before, near_before=near, near_after=near, working=working, runs=n_all)
+                if before + near == 0:
+                    st["stopped"] = f"the tuning suites are safe already ({self._safe_text()})"
         while not st["stopped"]:
             tuner = self._tuner(st["working"], st["start"], st["restart"])
             per_generation = (tuner.config.population + 2) * len(st["working"])
@@ -213,15 +238,17 @@ class SafetyPhase:
                 log.info("safety tuning generation %d: working set of %d, best cost %.4f, collisions %.1f%%, %d of "
                          "%s scenario runs spent", st["spent"] + ts.generation, len(st["working"]), ts.best_cost,
                          100 * ts.best_validation["collision_rate"], st["runs"], budget)  # fmt: skip
-                if ts.best_generation == ts.generation and ts.best_validation["collision_rate"] == 0:
-                    outcome, clearance = self._drive_all(ts.best_theta)
+                best = ts.best_validation
+                if (ts.best_generation == ts.generation and best["collision_rate"] == 0
+                        and best["min_clearance"] >= self.settings.margin):  # fmt: skip
+                    collisions, near, working = self._counts(ts.best_theta)
                     st["runs"] += n_all
-                    if int((outcome == Outcome.COLLISION).sum()) == 0:
+                    if collisions + near == 0:
                         st.update(spent=st["spent"] + ts.generation, start=ts.best_theta.clone(), tuner=None,
-                                  after=0, stopped="the tuning suites are collision-free")  # fmt: skip
+                                  after=0, near_after=0, stopped=f"the tuning suites are safe ({self._safe_text()})")
                         break
-                    # collisions elsewhere: they join the working set and the search restarts from here
-                    new = set(self._working_set(outcome, clearance)) | set(st["working"])
+                    # unsafe elsewhere: those scenarios join the working set and the search restarts from here
+                    new = set(working) | set(st["working"])
                     st.update(working=sorted(new), start=ts.best_theta.clone(), restart=st["restart"] + 1,
                               spent=st["spent"] + ts.generation, tuner=None)  # fmt: skip
                     restart = True
@@ -235,10 +262,15 @@ class SafetyPhase:
         return {"generations": st["spent"], "restarts": st["restart"], "working_set": len(st["working"]),
                 "runs": st["runs"], "budget_runs": budget if budget_runs is not None else None,
                 "tuning_collisions_before": st["before"], "tuning_collisions_after": st["after"],
-                "tuning_scenarios": n_all, "stopped": st["stopped"]}  # fmt: skip
+                "tuning_near_misses_before": st.get("near_before"), "tuning_near_misses_after": st.get("near_after"),
+                "safety_margin": self.settings.margin, "tuning_scenarios": n_all, "stopped": st["stopped"]}  # fmt: skip
+
+    def _safe_text(self) -> str:
+        m = self.settings.margin
+        return f"collision-free, no pass closer than {m:g}" if m > 0 else "collision-free"
 
     def _finish(self, st: dict[str, Any], tuner: CMAESTuner, why: str) -> None:
         best = tuner.state.best_theta.clone()
-        outcome, _ = self._drive_all(best)
+        collisions, near, _ = self._counts(best)
         st.update(spent=st["spent"] + tuner.state.generation, start=best, tuner=None, stopped=why,
-                  runs=st["runs"] + len(self.scenarios), after=int((outcome == Outcome.COLLISION).sum()))  # fmt: skip
+                  runs=st["runs"] + len(self.scenarios), after=collisions, near_after=near)  # fmt: skip

@@ -18,6 +18,8 @@ weight / option     unit                meaning
 ``margin``          units               1: clearance below this is penalised, quadratically in the shortfall
 ``effort``          cost per degree     0 (off): mean abs(phi) over each run's steps (degrees); 0.01 makes
                                         10° of mean steering cost as much as 0.1 of SPL
+``near_miss``       units               0 (off): a run whose smallest clearance falls below this counts in the
+                                        collision rate as a collision does (the safety phase's margin)
 ==================  ==================  ===========================================================================
 
 The defaults are those of the trial in issue 11. Any other cost is a function
@@ -42,20 +44,24 @@ class TaskCost:
     clearance: float = 2.0
     margin: float = 1.0
     effort: float = 0.0
+    near_miss: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("collision", "spl", "clearance", "margin", "effort"):
+        for name in ("collision", "spl", "clearance", "margin", "effort", "near_miss"):
             value = getattr(self, name)
             if not value >= 0:
                 raise ValueError(f"TaskCost.{name} must be >= 0, got {value}")
 
     def terms(self, result: PopulationResult) -> dict[str, torch.Tensor]:
-        """The four unweighted terms, each ``(P,)`` float64: collision rate, mean 1 − SPL, mean squared
-        clearance shortfall (units²), mean effort (deg)."""
+        """The four unweighted terms, each ``(P,)`` float64: collision rate (near misses included when
+        ``near_miss`` > 0), mean 1 − SPL, mean squared clearance shortfall (units²), mean effort (deg)."""
         f64 = torch.float64
         shortfall = (self.margin - result.min_clearance.to(f64)).clamp_min(0.0)
+        collided = result.collided
+        if self.near_miss > 0:
+            collided = collided | (result.min_clearance < self.near_miss)
         return {
-            "collision_rate": result.collided.to(f64).mean(1),
+            "collision_rate": collided.to(f64).mean(1),
             "spl_loss": 1.0 - result.spl.to(f64).mean(1),
             "clearance_shortfall": shortfall.square().mean(1),
             "effort_deg": result.steering_effort.to(f64).mean(1),
