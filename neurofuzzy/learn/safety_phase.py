@@ -85,8 +85,9 @@ class SafetySettings:
     def __post_init__(self) -> None:
         check_fields(self)
 
-    def cost(self) -> TaskCost:
-        return TaskCost(collision=self.collision, near_miss=self.margin)
+    def cost(self, near_miss: float = 0.0) -> TaskCost:
+        """The phase's task cost; ``near_miss`` (units): passes closer than this count as collisions."""
+        return TaskCost(collision=self.collision, near_miss=near_miss)
 
 
 def validation_collisions(
@@ -159,21 +160,20 @@ class SafetyPhase:
             self._last_drive = (key, (result.outcome[0], result.min_clearance[0]))
         return self._last_drive[1]
 
-    def _unsafe(self, outcome: torch.Tensor, clearance: torch.Tensor) -> torch.Tensor:
-        """``(S,)`` bool: a collision, or a pass closer than the safety margin."""
-        return (outcome == Outcome.COLLISION) | (clearance < self.settings.margin)
-
-    def _counts(self, theta: torch.Tensor) -> tuple[int, int, list[int] | None]:
-        """``(collisions, near misses, working set)`` of θ on the whole tuning suites."""
+    def _counts(self, theta: torch.Tensor, margin: float) -> tuple[int, int, int, list[int]]:
+        """``(collisions, near misses, unsafe runs, working set)`` of θ on the whole tuning suites: near misses
+        under the safety margin, unsafe = collisions and passes under ``margin`` (the stage's)."""
         outcome, clearance = self._drive_all(theta)
-        collisions = int((outcome == Outcome.COLLISION).sum())
-        near = int(self._unsafe(outcome, clearance).sum()) - collisions
-        return collisions, near, self._working_set(outcome, clearance)
+        collided = outcome == Outcome.COLLISION
+        collisions = int(collided.sum())
+        near = int((~collided & (clearance < self.settings.margin)).sum())
+        unsafe = int((collided | (clearance < margin)).sum())
+        return collisions, near, unsafe, self._working_set(outcome, clearance)
 
     def _working_set(self, outcome: torch.Tensor, clearance: torch.Tensor) -> list[int]:
-        """Every unsafe run, the ``settings.sample`` closest passes under the clearance target, and as many of
-        the rest."""
-        collided = self._unsafe(outcome, clearance)
+        """Every collision, the ``settings.sample`` closest passes under the clearance target (near misses
+        first: they are the closest), and as many of the rest."""
+        collided = outcome == Outcome.COLLISION
         close = torch.nonzero(~collided & (clearance < self.margin)).flatten()
         close = close[torch.argsort(clearance[close])[: self.settings.sample]]
         hard = collided.clone()
@@ -183,13 +183,34 @@ class SafetyPhase:
         sample = easy[torch.randperm(len(easy), generator=g)[: self.settings.sample]]
         return sorted(torch.nonzero(hard).flatten().tolist() + sample.tolist())
 
-    def _tuner(self, working: list[int], start: torch.Tensor, restart: int) -> CMAESTuner:
+    def _tuner(self, working: list[int], start: torch.Tensor, restart: int, margin: float) -> CMAESTuner:
         self.param.load(start)
         s = self.settings
         config = TuneConfig(generations=s.generations, population=16, sigma=s.sigma, seed=self.seed + 7919 * restart,
                             scenarios=0, patience=0, dtype="float32", validation_dtype="float64")  # fmt: skip
         subset = self.scenarios.select(working)
-        return CMAESTuner(self.param, subset, subset, s.cost(), config, self.robot)
+        return CMAESTuner(self.param, subset, subset, s.cost(margin), config, self.robot)
+
+    def _margin(self, st: dict[str, Any]) -> float:
+        """The margin of the phase's stage: 0 (collisions only) first, then the safety margin."""
+        return self.settings.margin if st.get("stage", 0) else 0.0
+
+    def _next_stage(self, st: dict[str, Any], theta: torch.Tensor, unsafe: int, working: list[int]) -> bool:
+        """After the stage's criterion holds on every tuning scenario (``unsafe`` counts them at its margin):
+        the collision-free stage goes on to the margin when there is one and a pass is under it (True: the
+        search restarts from ``theta``); otherwise the phase ends, safe."""
+        st["start"] = theta.clone()
+        if unsafe == 0 and not st.get("stage", 0) and self.settings.margin > 0:
+            outcome, clearance = self._drive_all(theta)
+            if bool((clearance < self.settings.margin).any()):
+                st.update(stage=1, working=sorted(set(self._working_set(outcome, clearance)) | set(st["working"])),
+                          restart=st["restart"] + 1, tuner=None)  # fmt: skip
+                log.info("safety tuning: the tuning suites are collision-free; on to the margin of %g units",
+                         self.settings.margin)  # fmt: skip
+                return True
+            st["stage"] = 1  # no pass under the margin either
+        st.update(tuner=None, stopped=f"the tuning suites are safe ({self._safe_text(st)})")
+        return False
 
     def run(
         self, saved: dict[str, Any] | None, save: Callable[[dict[str, Any]], None], budget_runs: int | None = None
@@ -207,17 +228,18 @@ class SafetyPhase:
         if not st:
             start = self.param.project(self.param.initial().reshape(1, -1))[0]
             st = {"start": start, "working": [], "restart": 0, "spent": 0, "runs": 0, "tuner": None, "before": None,
-                  "after": None, "near_before": None, "near_after": None, "stopped": ""}  # fmt: skip
+                  "after": None, "near_before": None, "near_after": None, "stage": 0, "stopped": ""}  # fmt: skip
             if budget < 2 * n_all:
                 st["stopped"] = (f"the budget ({budget} scenario runs) does not cover two looks at the {n_all} "
                                  "tuning scenarios")  # fmt: skip
             else:
-                before, near, working = self._counts(start)
+                before, near, _, working = self._counts(start, 0.0)
                 st.update(before=before, after=before, near_before=near, near_after=near, working=working, runs=n_all)
-                if before + near == 0:
-                    st["stopped"] = f"the tuning suites are safe already ({self._safe_text()})"
+                if before == 0:
+                    self._next_stage(st, start, 0, working)
         while not st["stopped"]:
-            tuner = self._tuner(st["working"], st["start"], st["restart"])
+            margin = self._margin(st)
+            tuner = self._tuner(st["working"], st["start"], st["restart"], margin)
             per_generation = (tuner.config.population + 2) * len(st["working"])
             if st["tuner"] is not None:
                 tuner.load_state_dict(st["tuner"])
@@ -240,12 +262,12 @@ class SafetyPhase:
                          100 * ts.best_validation["collision_rate"], st["runs"], budget)  # fmt: skip
                 best = ts.best_validation
                 if (ts.best_generation == ts.generation and best["collision_rate"] == 0
-                        and best["min_clearance"] >= self.settings.margin):  # fmt: skip
-                    collisions, near, working = self._counts(ts.best_theta)
+                        and best["min_clearance"] >= margin):  # fmt: skip
+                    collisions, near, unsafe, working = self._counts(ts.best_theta, margin)
                     st["runs"] += n_all
-                    if collisions + near == 0:
-                        st.update(spent=st["spent"] + ts.generation, start=ts.best_theta.clone(), tuner=None,
-                                  after=0, near_after=0, stopped=f"the tuning suites are safe ({self._safe_text()})")
+                    if unsafe == 0:
+                        st.update(spent=st["spent"] + ts.generation, after=collisions, near_after=near)
+                        restart = self._next_stage(st, ts.best_theta, unsafe, working)
                         break
                     # unsafe elsewhere: those scenarios join the working set and the search restarts from here
                     new = set(working) | set(st["working"])
@@ -263,14 +285,15 @@ class SafetyPhase:
                 "runs": st["runs"], "budget_runs": budget if budget_runs is not None else None,
                 "tuning_collisions_before": st["before"], "tuning_collisions_after": st["after"],
                 "tuning_near_misses_before": st.get("near_before"), "tuning_near_misses_after": st.get("near_after"),
-                "safety_margin": self.settings.margin, "tuning_scenarios": n_all, "stopped": st["stopped"]}  # fmt: skip
+                "safety_margin": self.settings.margin, "margin_stage": bool(st.get("stage", 0)),
+                "tuning_scenarios": n_all, "stopped": st["stopped"]}  # fmt: skip
 
-    def _safe_text(self) -> str:
-        m = self.settings.margin
+    def _safe_text(self, st: dict[str, Any]) -> str:
+        m = self._margin(st)
         return f"collision-free, no pass closer than {m:g}" if m > 0 else "collision-free"
 
     def _finish(self, st: dict[str, Any], tuner: CMAESTuner, why: str) -> None:
         best = tuner.state.best_theta.clone()
-        collisions, near, _ = self._counts(best)
+        collisions, near, _, _ = self._counts(best, 0.0)
         st.update(spent=st["spent"] + tuner.state.generation, start=best, tuner=None, stopped=why,
                   runs=st["runs"] + len(self.scenarios), after=collisions, near_after=near)  # fmt: skip
