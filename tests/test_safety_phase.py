@@ -118,6 +118,25 @@ def test_a_near_miss_on_validation_starts_the_safety_tuning(unsafe_world, tmp_pa
             assert tuning["safety_margin"] == 1000 and tuning["tuning_near_misses_before"] == 1
 
 
+def test_the_margin_stage_follows_a_collision_free_tuning_suite():
+    """A tuning suite the table already drives collision-free: without a margin the phase ends at once and the
+    controller is untouched; with a margin no pass can keep (1000 units) it goes on to the margin stage and
+    spends its generations there, keeping the best candidate it found."""
+    suite = load_scenarios_text(HEADER + FREE + FREE.replace("free-0", "free-1").replace("40.0,3.0", "-6.0,4.0"))
+    results = {}
+    for margin in (0.0, 1000.0):
+        layer = build_controller("shared", True, dtype=torch.float64)
+        before = layer.flat_parameters().clone()
+        settings = SafetySettings(generations=3, sigma=0.1, sample=2, margin=margin)
+        summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(None, lambda s: None)
+        results[margin] = (summary, bool(torch.equal(layer.flat_parameters(), before)))
+    plain, strict = results[0.0][0], results[1000.0][0]
+    assert plain["tuning_collisions_before"] == 0 and plain["generations"] == 0 and results[0.0][1]
+    assert plain["stopped"] == "the tuning suites are safe (collision-free)" and not plain["margin_stage"]
+    assert strict["margin_stage"] and strict["generations"] == 3 and "3 generations" in strict["stopped"]
+    assert strict["tuning_near_misses_before"] == 2 and strict["tuning_collisions_after"] == 0
+
+
 def hard_tuning_suite(layer, n=6):
     """The first stress training scenarios the untrained controller collides in, and as many it passes."""
     suite = load_scenarios(SCENARIO_DIR / "stress-train.csv").select(range(120))
