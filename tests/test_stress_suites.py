@@ -6,7 +6,14 @@ import pytest
 import torch
 
 from neurofuzzy.world.scenarios import SCENARIO_DIR, load_scenarios
-from neurofuzzy.world.stress_suites import STRESS_SIZE, STRESS_SUITES, StressParams, generate_stress, stress_kind
+from neurofuzzy.world.stress_suites import (
+    STRESS_SIZE,
+    STRESS_SUITES,
+    STRESS_TRAIN_LARGE,
+    StressParams,
+    generate_stress,
+    stress_kind,
+)
 
 
 def geometry(s):
@@ -25,9 +32,9 @@ def geometry(s):
     return start_gap, goal_gap, offset, off_line, along
 
 
-def common_bounds(suite):
+def common_bounds(suite, size=STRESS_SIZE):
     start_gap, goal_gap, offset, off_line, along = geometry(suite)
-    assert len(suite) == 300 == STRESS_SIZE
+    assert len(suite) == size
     assert (suite.obstacle_r >= 3.0).all() and (suite.obstacle_r <= 20.0).all()
     assert suite.obstacle_r.max() > 18  # the range is used, up to 20
     assert (start_gap >= 5.0 - 1e-9).all() and (goal_gap >= 5.0 - 1e-9).all()
@@ -57,6 +64,15 @@ def test_shipped_stress_suites_keep_the_bounds(name):
     """The shipped suites dropped the few draws the expert cannot drive, so kinds are found by geometry."""
     on_line, behind = common_bounds(load_scenarios(SCENARIO_DIR / f"{name}.csv"))
     assert on_line.sum() >= 190 and behind.sum() >= 90  # two thirds on the line, one third goal behind
+
+
+def test_the_large_training_suite_continues_the_training_suite_and_keeps_the_bounds():
+    name, _, size = STRESS_TRAIN_LARGE
+    large, train = (load_scenarios(SCENARIO_DIR / f"{n}.csv") for n in (name, "stress-train"))
+    on_line, behind = common_bounds(large, size)
+    assert on_line.sum() >= 190 * 5 and behind.sum() >= 90 * 5
+    head = large.select(range(len(train)))
+    assert head.ids == train.ids and torch.equal(head.obstacle_r, train.obstacle_r)  # the same first draws
 
 
 def test_every_start_leaves_room_to_turn_away():

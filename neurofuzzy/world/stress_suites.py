@@ -17,7 +17,9 @@ kind (share)            what is drawn
 every kind with radii uniform in 3–20 and the start heading up to ±90° off the goal direction (uniform in
 0–90°, to a random side). The three suites ``stress-train``, ``stress-validation`` and ``stress-test`` are
 drawn with seeds 30, 31 and 32 (300 each; draws the scripted expert cannot drive to the goal are left out,
-:func:`solvable_stress`) and shipped as ``data/scenarios/stress-*.csv``::
+:func:`solvable_stress`) and shipped as ``data/scenarios/stress-*.csv``. ``stress-train-large`` is the same
+draw as ``stress-train`` continued to 1,500 scenarios (its first 300 are ``stress-train``'s): a bigger tuning
+suite for the safety phase when a controller from foreign drives still collides (docs/safety.md)::
 
     python -m neurofuzzy.world.stress_suites --out data/scenarios     # rewrites the three files
 """
@@ -38,6 +40,8 @@ from neurofuzzy.world.scenarios import Scenarios, save_scenarios
 #: Seeds and size of the shipped stress suites.
 STRESS_SUITES = {"stress-train": 30, "stress-validation": 31, "stress-test": 32}
 STRESS_SIZE = 300
+#: The larger training suite: (name, seed of the suite it continues, size).
+STRESS_TRAIN_LARGE = ("stress-train-large", STRESS_SUITES["stress-train"], 1500)
 KINDS = ("close", "on_line", "behind")
 
 
@@ -140,13 +144,18 @@ def solvable_stress(n: int, seed: int, prefix: str = "stress-") -> Scenarios:
 
 def write_stress_suites(folder: str | Path, n: int = STRESS_SIZE) -> list[Path]:
     """Write ``stress-train.csv``, ``stress-validation.csv`` and ``stress-test.csv`` into ``folder``
-    (:func:`solvable_stress` with the seeds of :data:`STRESS_SUITES`)."""
+    (:func:`solvable_stress` with the seeds of :data:`STRESS_SUITES`), and ``stress-train-large.csv``
+    (:data:`STRESS_TRAIN_LARGE`, five times ``n``; its ids keep the ``stress-train-`` prefix, so its first ``n``
+    rows are ``stress-train.csv``'s)."""
     paths = []
     for name, seed in STRESS_SUITES.items():
         path = Path(folder) / f"{name}.csv"
         save_scenarios(solvable_stress(n, seed, prefix=f"{name}-"), path)
         paths.append(path)
-    return paths
+    large, seed, _ = STRESS_TRAIN_LARGE
+    path = Path(folder) / f"{large}.csv"
+    save_scenarios(solvable_stress(5 * n, seed, prefix="stress-train-"), path)
+    return [*paths, path]
 
 
 def main(argv: Sequence[str] | None = None) -> None:
