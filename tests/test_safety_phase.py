@@ -176,6 +176,17 @@ def test_safety_phase_resumes_to_the_same_controller():
         assert torch.allclose(a, b, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("budget", [60, 200, 700])
+def test_the_phase_spends_no_more_scenario_runs_than_its_budget(budget):
+    """Restarts and the margin stage included: every search it begins must fit a generation and a last look."""
+    layer = build_controller("shared", True, dtype=torch.float64)
+    suite = hard_tuning_suite(layer)
+    settings = SafetySettings(generations=25, sigma=0.1, sample=3, margin=0.5)
+    summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(None, lambda s: None, budget_runs=budget)
+    assert 0 < summary["runs"] <= budget
+    assert "budget" in summary["stopped"] or "safe" in summary["stopped"]
+
+
 def test_a_budget_too_small_for_two_looks_is_said():
     layer = build_controller("shared", True, dtype=torch.float64)
     suite = hard_tuning_suite(layer, n=4)

@@ -241,6 +241,12 @@ class SafetyPhase:
             margin = self._margin(st)
             tuner = self._tuner(st["working"], st["start"], st["restart"], margin)
             per_generation = (tuner.config.population + 2) * len(st["working"])
+            if st["tuner"] is None and st["runs"] + len(st["working"]) + per_generation + n_all > budget:
+                # a new search could not score its start, run a generation and take a last look
+                collisions, near, _, _ = self._counts(st["start"], 0.0)
+                st.update(after=collisions, near_after=near, runs=st["runs"] + n_all,
+                          stopped=f"the budget of {budget} scenario runs is spent")  # fmt: skip
+                break
             if st["tuner"] is not None:
                 tuner.load_state_dict(st["tuner"])
             else:
