@@ -69,9 +69,10 @@ class SafetySettings:
                           "scenarios", minimum=0, flag="--safety-sample", applies=_enabled,
                           applies_text="--safety-tuning")  # fmt: skip
     margin: float = setting(0.5, "a pass closer than this to an obstacle is unsafe: on validation it starts the "
-                            "safety tuning as a collision does, and the tuning counts it as a collision on the tuning "
-                            "suites (0: collisions only)", "units", minimum=0, flag="--safety-margin",
-                            applies=_enabled, applies_text="--safety-tuning")  # fmt: skip
+                            "safety tuning as a collision does; once the tuning suites are collision-free the tuning "
+                            "goes on, within its budget, until no pass there is closer (0: collisions only)",
+                            "units", minimum=0, flag="--safety-margin", legacy=0.0, applies=_enabled,
+                            applies_text="--safety-tuning")  # fmt: skip
     collision: float = setting(20.0, "its cost per unit collision rate (the task cost of --tune, heavier on "
                                "collisions)", "1", minimum=0, flag="--safety-collision-weight", applies=_enabled,
                                applies_text="--safety-tuning")  # fmt: skip
