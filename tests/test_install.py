@@ -194,7 +194,8 @@ def test_installed_train_help_export_and_a_tuned_run_with_the_core_alone(core, t
     proc = _run(env_dir, env, ["neurofuzzy-train", "--out", "run", "--epochs", "1", "--aggregate", "0",
                                "--tune", "cmaes", "--tune-generations", "1", "--tune-population", "2",
                                "--tune-subset", "4", "--validation-scenarios", "validation-4.csv",
-                               "--tune-scenarios", "train-4.csv", "--no-tensorboard", "--threads", "1"],
+                               "--tune-scenarios", "train-4.csv", "--safety-scenarios", "train-4.csv",
+                               "--no-tensorboard", "--threads", "1"],
                 tmp_path, timeout=600)  # fmt: skip
     assert proc.returncode == 0, proc.stderr[-2000:]
     tuning = json.loads((tmp_path / "run" / "metrics.json").read_text())["tuning"]

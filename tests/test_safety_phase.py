@@ -32,10 +32,10 @@ def unsafe_world(six_drives_root):
 
 
 def args(world, out, *extra):
+    safety = [] if "--no-safety-tuning" in extra else ["--safety-scenarios", str(world / "tune.csv")]
     return [
         "--data", str(world / "demos"), "--out", str(out), "--epochs", "1", "--aggregate", "0",
-        "--validation-scenarios", str(world / "val.csv"), "--tune-scenarios", str(world / "tune.csv"),
-        "--no-tensorboard", "--threads", "1", *extra,
+        "--validation-scenarios", str(world / "val.csv"), *safety, "--no-tensorboard", "--threads", "1", *extra,
     ]  # fmt: skip
 
 

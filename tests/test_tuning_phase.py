@@ -1,5 +1,6 @@
 """The tuning phase inside a training run: no expert with --aggregate 0, expert_labels, resume mid-tuning."""
 
+import dataclasses
 import json
 
 import pytest
@@ -188,6 +189,19 @@ def test_the_default_tuning_suites_are_the_shipped_training_suites():
     assert int((suites.n_obstacles == 1).sum()) == 600 and int(suites.n_obstacles.max()) > 1
     assert sum(i.startswith("stress-train-") for i in suites.ids) == 300
     assert "test" not in RunConfig().tune.scenarios
+
+
+def test_the_default_safety_suites_hold_the_large_stress_training_suite():
+    from neurofuzzy.learn.pipeline import _paths
+    from neurofuzzy.world.scenarios import load_suites
+
+    cfg = RunConfig()
+    suites = load_suites(_paths(cfg.suites("safety")))
+    assert len(suites) == 2100  # 300 one-obstacle + 300 cluttered + 1,500 stress training scenarios
+    assert sum(i.startswith("stress-train-") for i in suites.ids) == 1500
+    assert "test" not in cfg.safety.scenarios and "validation" not in cfg.safety.scenarios
+    same = RunConfig(safety=dataclasses.replace(cfg.safety, scenarios=""))
+    assert same.suites("safety") == cfg.tune.scenarios  # '' : the --tune-scenarios suites
 
 
 def test_sigma_0_is_chosen_by_the_start():

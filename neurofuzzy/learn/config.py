@@ -178,9 +178,11 @@ class RunConfig:
         check_fields(self)
 
     def suites(self, name: str) -> str:
-        """The comma-separated suites of ``name`` (``aggregation``, ``validation``, ``tune``), with the rooms
-        suites added under ``--rooms``."""
+        """The comma-separated suites of ``name`` (``aggregation``, ``validation``, ``tune``, ``safety``: an
+        empty ``--safety-scenarios`` is ``--tune-scenarios``), with the rooms suites added under ``--rooms``."""
         value = getattr(self, name).scenarios
+        if name == "safety" and not value.strip():
+            value = self.tune.scenarios
         if not self.rooms:
             return value
         extra = f"{SHIPPED}scenarios/rooms-{'validation' if name == 'validation' else 'train'}.csv"

@@ -62,7 +62,8 @@ def _paths(value: str) -> list[Path]:
 def input_paths(cfg: RunConfig) -> dict[str, list[Path]]:
     """Every file or folder the run reads, by option (for :func:`refuse_inputs_among_outputs`)."""
     names = {"data.demos": cfg.data.demos, "aggregation.scenarios": cfg.suites("aggregation"),
-             "validation.scenarios": cfg.suites("validation"), "tune.scenarios": cfg.suites("tune")}  # fmt: skip
+             "validation.scenarios": cfg.suites("validation"), "tune.scenarios": cfg.suites("tune"),
+             "safety.scenarios": cfg.suites("safety")}  # fmt: skip
     found = {}
     for path, value in names.items():
         with contextlib.suppress(OSError):  # a shipped name that does not exist is reported when it is read
@@ -95,6 +96,8 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
         raise NoLearnableDataError(f"{cfg.data.demos}: {e}") from None
     _learnable(data.summary, cfg, split)
     aggregation = Scenarios.concat([split.train.scenarios(), load_suites(_paths(cfg.suites("aggregation")))])
+    tuning = load_suites(_paths(cfg.suites("tune"))).to(device=device) if cfg.tune.method != "none" else None
+    safety = load_suites(_paths(cfg.suites("safety"))).to(device=device) if cfg.safety.tuning else None
     return RunInputs(
         data_summary=data.summary,
         split=split,
@@ -103,6 +106,6 @@ def load_inputs(cfg: RunConfig) -> RunInputs:
         aggregation_scenarios=aggregation.to(device=device, dtype=dtype),
         validation_scenarios=load_suites(_paths(cfg.suites("validation"))).to(device=device, dtype=dtype),
         start=_start_controller(cfg, dtype, device),
-        tuning_scenarios=load_suites(_paths(cfg.suites("tune"))).to(device=device)
-        if cfg.tune.method != "none" or cfg.safety.tuning else None,
+        tuning_scenarios=tuning,
+        safety_scenarios=safety,
     )  # fmt: skip

@@ -160,9 +160,9 @@ class ClosedLoopPhases:
         st.validation["near_misses_kept"] = st.validation["near_misses"]
         if (st.validation["collisions"] or st.validation["near_misses"]) and cfg.safety.tuning:
             log.info("the kept controller collides in %d of %d validation scenarios and passes closer than %g in %d "
-                     "more: safety tuning on the tuning suites (%d scenarios)", st.validation["collisions"], len(val),
-                     margin, st.validation["near_misses"], len(self.inputs.tuning_scenarios))  # fmt: skip
-            phase = SafetyPhase(self.layer, cfg.safety, self.inputs.tuning_scenarios, cfg.robot, cfg.seed,
+                     "more: safety tuning on the safety suites (%d scenarios)", st.validation["collisions"], len(val),
+                     margin, st.validation["near_misses"], len(self.inputs.safety_scenarios))  # fmt: skip
+            phase = SafetyPhase(self.layer, cfg.safety, self.inputs.safety_scenarios, cfg.robot, cfg.seed,
                                 margin=cfg.validation.clearance_target)  # fmt: skip
 
             def save(state: dict[str, Any]) -> None:

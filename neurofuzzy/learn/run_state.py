@@ -69,4 +69,5 @@ class RunInputs:
     aggregation_scenarios: Scenarios  # the training drives' own scenarios, then the aggregation suite
     validation_scenarios: Scenarios
     start: FuzzyLayer  # the untrained controller (Table 1, in the layout of cfg.controller)
-    tuning_scenarios: Scenarios | None = None  # the suites tuning candidates drive (--tune cmaes, safety tuning)
+    tuning_scenarios: Scenarios | None = None  # the suites --tune cmaes candidates drive
+    safety_scenarios: Scenarios | None = None  # the suites the safety tuning's candidates drive

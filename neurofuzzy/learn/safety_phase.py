@@ -4,7 +4,8 @@ After the aggregation rounds (and ``--tune cmaes``) the run drives its kept cont
 suites. If it collides in any of them, or passes closer than the safety margin (``--safety-margin``, units) to an
 obstacle, the run does not stop there: it tunes that controller with CMA-ES
 (:class:`~neurofuzzy.learn.tuning.CMAESTuner`, the task cost of issue 11 with a heavier collision weight) on the
-**tuning suites** (``--tune-scenarios``: one obstacle, cluttered and stress training suites), never on
+**safety suites** (``--safety-scenarios``: the one-obstacle and cluttered training suites and the large stress
+training suite, 2,100 scenarios), never on
 validation, which stays the check it reports. Within the phase a pass closer than the safety margin is *unsafe*
 and counts as a collision (in the cost's collision rate, the working set and the stop): a controller tuned only
 until its training scenarios were collision-free still grazed validation scenarios it had not seen, by a few
@@ -37,6 +38,7 @@ from neurofuzzy.learn.population import simulate_population
 from neurofuzzy.learn.task_cost import TaskCost
 from neurofuzzy.learn.tuning import CMAESTuner, TuneConfig
 from neurofuzzy.settings import check_fields, setting
+from neurofuzzy.shipped import SHIPPED
 from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.navigation import RobotConfig
 from neurofuzzy.world.scenarios import Scenarios
@@ -57,7 +59,7 @@ class SafetySettings:
     """What a run does when its kept controller collides on validation (the ``safety`` section)."""
 
     tuning: bool = setting(True, "if the kept controller collides on a validation scenario, tune it with CMA-ES "
-                           "on the tuning suites (--tune-scenarios; never on validation) until they are "
+                           "on the safety suites (--safety-scenarios; never on validation) until they are "
                            "collision-free or the budget is spent", flag="--safety-tuning")  # fmt: skip
     generations: int = setting(30, "CMA-ES generations at most for that tuning", "generations", minimum=1,
                                flag="--safety-generations", applies=_enabled,
@@ -76,7 +78,11 @@ class SafetySettings:
     collision: float = setting(20.0, "its cost per unit collision rate (the task cost of --tune, heavier on "
                                "collisions)", "1", minimum=0, flag="--safety-collision-weight", applies=_enabled,
                                applies_text="--safety-tuning")  # fmt: skip
-    budget: float = setting(1.0, "and at most this many times the scenario runs the run has simulated so far "
+    scenarios: str = setting(f"{SHIPPED}scenarios/train.csv,{SHIPPED}scenarios/cluttered-train.csv,"
+                             f"{SHIPPED}scenarios/stress-train-large.csv", "scenario suites (comma-separated) the "
+                             "safety tuning drives ('': those of --tune-scenarios)", metavar="PATHS", legacy="",
+                             flag="--safety-scenarios", applies=_enabled, applies_text="--safety-tuning")  # fmt: skip
+    budget: float = setting(3.0, "and at most this many times the scenario runs the run has simulated so far "
                             "(aggregation, validation, --tune): the run's time target, deterministic", "1",
                             exclusive_minimum=0, flag="--safety-budget", applies=_enabled,
                             applies_text="--safety-tuning")  # fmt: skip

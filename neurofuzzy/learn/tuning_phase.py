@@ -52,7 +52,8 @@ class TuningSettings:
                                                legacy="none")  # fmt: skip
     scenarios: str = setting(f"{SHIPPED}scenarios/train.csv,{SHIPPED}scenarios/cluttered-train.csv,"
                              f"{SHIPPED}scenarios/stress-train.csv", "scenario suites (comma-separated) the "
-                             "candidates of --tune cmaes and of the safety tuning drive", metavar="PATHS")  # fmt: skip
+                             "candidates of --tune cmaes drive (and the safety tuning's with --safety-scenarios '')",
+                             metavar="PATHS")  # fmt: skip
     generations: int = _tuned(TuneConfig.generations, "CMA-ES generations at most", "generations", minimum=0)
     population: int = _tuned(TuneConfig.population, "candidates per generation, simulated in one batch",
                              "candidates", minimum=2)  # fmt: skip
