@@ -232,9 +232,10 @@ def _gaussian_rules(x: torch.Tensor, a: torch.Tensor, k: torch.Tensor, c_t: torc
     """Zero-order Gaussian inference, rules along the first dimension: ``x`` ``(B, M)`` (prepared) -> ``(B, K)``
     in ``x``'s dtype, from :func:`_gaussian_terms`; the softmax written out (subtract the per-sample maximum,
     exponentiate, normalise)."""
-    log_u = (x[:, 0] - a[:, 0]).square_().mul_(k[:, 0])  # (N, B)
+    cols = x.T.contiguous()  # (M, B): a contiguous column broadcasts against (N, 1) far faster than x[:, m]
+    log_u = (cols[0] - a[:, 0]).square_().mul_(k[:, 0])  # (N, B)
     for m in range(1, x.shape[1]):
-        log_u.addcmul_((x[:, m] - a[:, m]).square_(), k[:, m])
+        log_u.addcmul_((cols[m] - a[:, m]).square_(), k[:, m])
     w = log_u.sub_(log_u.amax(dim=0)).exp_()  # (N, B), unnormalised, max 1 per sample
     return (c_t @ w).div_(w.sum(dim=0)).T  # (K, N) @ (N, B) -> (K, B) -> (B, K)
 

@@ -75,12 +75,14 @@ class TSPopulation:
         p, n, m = self.centres.shape
         if x.dim() != 2 or x.shape[1] != m or x.shape[0] % p:
             raise ValueError(f"expected input of shape (P*S, {m}) with P = {p}, got {tuple(x.shape)}")
-        x = x.to(self.centres).clamp(-INPUT_LIMIT, INPUT_LIMIT).reshape(p, 1, -1, m)  # (P, 1, S, M)
+        x = x.to(self.centres).clamp(-INPUT_LIMIT, INPUT_LIMIT)
+        # (M, P, 1, S): contiguous input columns broadcast against (P, N, 1) far faster than x[..., j]
+        cols = x.T.contiguous().reshape(m, p, 1, -1)
         a = self.centres.unsqueeze(-1)  # (P, N, M, 1)
         k = self.neg_half_inv_var
-        log_u = (x[..., 0] - a[:, :, 0]).square_().mul_(k[:, :, 0])  # (P, N, S)
+        log_u = (cols[0] - a[:, :, 0]).square_().mul_(k[:, :, 0])  # (P, N, S)
         for j in range(1, m):
-            log_u.addcmul_((x[..., j] - a[:, :, j]).square_(), k[:, :, j])
+            log_u.addcmul_((cols[j] - a[:, :, j]).square_(), k[:, :, j])
         log_u = log_u.sub_(log_u.amax(dim=1, keepdim=True))
         if log_u.dtype != torch.float64:
             # exp below -87 gives a float32 subnormal, ~25x slower than a normal result on x86: clamp first

@@ -217,11 +217,11 @@ class BatchRobots:
 
     def _adopt(self, s: Scenarios) -> None:
         """Take the scenarios' targets and obstacles (the per-robot constants of a batch): the file's columns
-        become one :class:`~neurofuzzy.world.obstacles.Obstacles`. One disc each is stored column by column, so
-        the one-disc code reads its x, y, r without a copy at every step."""
+        become one :class:`~neurofuzzy.world.obstacles.Obstacles`, its discs stored column by column: the per-step
+        arithmetic reads each of x, y, r as a contiguous ``(R, K)`` tensor (strided reads of ``(R, K, 3)`` made
+        the cluttered steps ~25 % slower)."""
         self.scenarios = s
-        world = s.obstacles()
-        self.obstacles = world.columnar() if world.single else world
+        self.obstacles = s.obstacles().columnar()
 
     def state(self) -> RobotState:
         s = self.scenarios
