@@ -158,7 +158,9 @@ def main() -> None:
         finally:
             for t in trees.values():
                 t.close()
-    print(f"median of {a.repeats} paired repeats, CPU seconds per run; load average {os.getloadavg()[0]:.2f} at the end")
+    print(
+        f"median of {a.repeats} paired repeats, CPU seconds per run; load average {os.getloadavg()[0]:.2f} at the end"
+    )
     print(f"{'case':>8}  {'old CPU-s':>10}  {'new CPU-s':>10}  {'old/new':>8}  {'pairwise':>8}")
     for case in cases:
         o, n = cpu[case]["old"], cpu[case]["new"]

@@ -369,7 +369,7 @@ def command_scene(
     with torch.no_grad():
         raw = controller(inputs)
     raw = raw.reshape(-1).to(dtype=x.dtype, device=x.device)  # (R,)
-    theta_rep = torch.where(p.seen, raw, torch.zeros_like(raw))
+    theta_rep = torch.where(p.seen, raw, 0.0)
     theta_att = attraction_angle(x, y, goal_x, goal_y)
     theta_or = compose(theta_att, theta_rep)
     phi = steer(theta_or, theta, config)

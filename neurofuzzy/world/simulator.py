@@ -201,6 +201,7 @@ class BatchRobots:
         self.abs_phi_sum = torch.zeros_like(self.x)
         self.min_clearance = torch.full_like(self.x, math.inf)
         self._clearance = torch.full_like(self.x, math.inf)
+        self._calls = 0  # step() calls since the reset: no robot has taken more steps
         self._check(torch.ones_like(self.outcome, dtype=torch.bool))
         return self.state()
 
@@ -210,7 +211,7 @@ class BatchRobots:
         depend on the batch."""
         other = BatchRobots(self.config)
         other._adopt(self.scenarios.select(keep))
-        other.generator = self.generator
+        other.generator, other._calls = self.generator, self._calls
         for name in ("x", "y", "theta", "outcome", "steps", "abs_phi_sum", "min_clearance", "_clearance"):
             setattr(other, name, getattr(self, name)[keep])
         return other
@@ -236,10 +237,15 @@ class BatchRobots:
         from ``before``, the previous position), then goal, then timeout."""
         s, c = self.scenarios, self.config
         if c.has_body:
-            clearance = body_clearance(self.obstacles, self.x, self.y, self.theta, c) - c.robot_radius
+            clearance = body_clearance(self.obstacles, self.x, self.y, self.theta, c)
         else:
-            clearance = obstacle_clearance(self.obstacles, self.x, self.y) - c.robot_radius
-        self.min_clearance = torch.where(moved, torch.minimum(self.min_clearance, clearance), self.min_clearance)
+            clearance = obstacle_clearance(self.obstacles, self.x, self.y)
+        if c.robot_radius:  # (x - 0.0 is x, bit for bit: the point robot skips the op)
+            clearance = clearance - c.robot_radius
+        # An ended robot stands where it ended, and its clearance there was taken when it last moved (at the same
+        # row of the same batch: compaction drops ended robots), so the minimum and the last clearance need no
+        # mask: for it they come out as they were.
+        self.min_clearance = torch.minimum(self.min_clearance, clearance)
         at_goal = torch.hypot(s.goal_x - self.x, s.goal_y - self.y) <= c.goal_tolerance
         collided = clearance < 0
         if before is not None and c.has_body:
@@ -251,12 +257,12 @@ class BatchRobots:
             if bool(near.any()):
                 hit = chord_hits(self.obstacles, *before, self.x, self.y, c.robot_radius)
                 collided = collided | (near & hit)
-        self._clearance = torch.where(moved, clearance, self._clearance)
-        new = torch.where(
-            collided,
-            Outcome.COLLISION,
-            torch.where(at_goal, Outcome.GOAL, torch.where(self.steps >= c.max_steps, Outcome.TIMEOUT, 0)),
-        ).to(torch.int8)
+        self._clearance = clearance
+        codes = _outcome_codes(self.x.device)
+        later = codes[Outcome.RUNNING]
+        if self._calls >= c.max_steps:  # no robot has taken more steps than step() was called
+            later = torch.where(self.steps >= c.max_steps, codes[Outcome.TIMEOUT], later)
+        new = torch.where(collided, codes[Outcome.COLLISION], torch.where(at_goal, codes[Outcome.GOAL], later))
         self.outcome = torch.where(moved, new, self.outcome)
 
     def step(self, phi: torch.Tensor) -> RobotState:
@@ -265,6 +271,7 @@ class BatchRobots:
         moving = self.active
         phi = phi.to(self.x.dtype).clamp(-c.phi_max, c.phi_max)
         nx, ny, nt = integrate(self.x, self.y, self.theta, phi, c)
+        self._calls += 1
         before = (self.x, self.y)
         self.x = torch.where(moving, nx, self.x)
         self.y = torch.where(moving, ny, self.y)
@@ -281,6 +288,17 @@ class BatchRobots:
         return SimulationResult(
             self.outcome, self.steps, steps_f * (c.speed * c.dt), self.min_clearance, effort, trajectory
         )
+
+
+_CODES: dict[torch.device, tuple[torch.Tensor, ...]] = {}
+
+
+def _outcome_codes(device: torch.device) -> tuple[torch.Tensor, ...]:
+    """Every :class:`Outcome` as an int8 scalar tensor on ``device`` (indexed by the outcome): ``torch.where``
+    with them gives int8 directly, without a conversion per step."""
+    if device not in _CODES:
+        _CODES[device] = tuple(torch.tensor(int(o), dtype=torch.int8, device=device) for o in Outcome)
+    return _CODES[device]
 
 
 #: Seed of the simulated scan's noise and dropouts (each :meth:`BatchRobots.reset` restarts the draws).
