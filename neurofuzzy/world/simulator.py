@@ -223,6 +223,8 @@ class BatchRobots:
         the cluttered steps ~25 % slower)."""
         self.scenarios = s
         self.obstacles = s.obstacles().columnar()
+        # one disc each: its (R,) columns once, for the clearance at every step (obstacles.clearance's formula)
+        self._disc = self.obstacles.first_disc() if self.obstacles.single else None
 
     def state(self) -> RobotState:
         s = self.scenarios
@@ -238,6 +240,9 @@ class BatchRobots:
         s, c = self.scenarios, self.config
         if c.has_body:
             clearance = body_clearance(self.obstacles, self.x, self.y, self.theta, c)
+        elif self._disc is not None:
+            ox, oy, r = self._disc
+            clearance = torch.hypot(ox - self.x, oy - self.y) - r
         else:
             clearance = obstacle_clearance(self.obstacles, self.x, self.y)
         if c.robot_radius:  # (x - 0.0 is x, bit for bit: the point robot skips the op)
