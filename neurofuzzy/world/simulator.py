@@ -75,7 +75,9 @@ There is no drawing here; see :mod:`neurofuzzy.views.workspace_plots`.
 
 from __future__ import annotations
 
+import ctypes
 import math
+import sys
 from collections.abc import Callable
 from enum import IntEnum
 from typing import NamedTuple
@@ -351,6 +353,8 @@ def simulate(
         raise ValueError("give exactly one of controller or steering")
     if threads is None:
         threads = DEFAULT_THREADS
+    if scenarios.start_x.device.type == "cpu":
+        _keep_freed_memory()
     if scenarios.start_x.device.type != "cpu" or threads in (0, torch.get_num_threads()):
         return _simulate(scenarios, controller, steering, config, record)
     previous = torch.get_num_threads()
@@ -359,6 +363,33 @@ def simulate(
         return _simulate(scenarios, controller, steering, config, record)
     finally:
         torch.set_num_threads(previous)
+
+
+#: glibc's malloc settings (bytes) :func:`simulate` makes once per process on Linux: blocks up to 32 MiB come from
+#: the heap rather than from fresh mmap pages, and up to 256 MiB of freed heap stay with the process.
+MALLOC_MMAP_THRESHOLD = 32 << 20
+MALLOC_TRIM_THRESHOLD = 256 << 20
+_malloc_tuned = False
+
+
+def _keep_freed_memory() -> None:
+    """Let glibc keep and reuse the memory of the loop's temporaries (Linux only, once per process).
+
+    Every step of the loop allocates and frees the same few dozen tensors. With glibc's adaptive defaults a
+    temporary above 128 KiB (a (21, B) controller term from B = 780 float64 robots on, an (R, K) one at R = 10,000)
+    is mapped fresh or the heap top is trimmed and regrown, so the kernels spend their time faulting in zeroed
+    pages: measured ~20 % of a step at R = 10,000 (docs/simulation.md). Fixed thresholds make glibc reuse the
+    freed blocks. Results do not change (only where the memory comes from)."""
+    global _malloc_tuned
+    if _malloc_tuned or not sys.platform.startswith("linux"):
+        return
+    _malloc_tuned = True
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, MALLOC_MMAP_THRESHOLD)  # M_MMAP_THRESHOLD
+        libc.mallopt(-1, MALLOC_TRIM_THRESHOLD)  # M_TRIM_THRESHOLD
+    except (OSError, AttributeError):  # not glibc (musl, ...): its allocator as it is
+        pass
 
 
 def _simulate(
