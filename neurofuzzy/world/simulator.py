@@ -378,8 +378,8 @@ def _keep_freed_memory() -> None:
     Every step of the loop allocates and frees the same few dozen tensors. With glibc's adaptive defaults a
     temporary above 128 KiB (a (21, B) controller term from B = 780 float64 robots on, an (R, K) one at R = 10,000)
     is mapped fresh or the heap top is trimmed and regrown, so the kernels spend their time faulting in zeroed
-    pages: measured ~20 % of a step at R = 10,000 (docs/simulation.md). Fixed thresholds make glibc reuse the
-    freed blocks. Results do not change (only where the memory comes from)."""
+    pages (docs/simulation.md). Fixed thresholds make glibc reuse the freed blocks. Results do not change (only
+    where the memory comes from)."""
     global _malloc_tuned
     if _malloc_tuned or not sys.platform.startswith("linux"):
         return
