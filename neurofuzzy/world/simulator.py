@@ -75,7 +75,9 @@ There is no drawing here; see :mod:`neurofuzzy.views.workspace_plots`.
 
 from __future__ import annotations
 
+import ctypes
 import math
+import sys
 from collections.abc import Callable
 from enum import IntEnum
 from typing import NamedTuple
@@ -201,6 +203,7 @@ class BatchRobots:
         self.abs_phi_sum = torch.zeros_like(self.x)
         self.min_clearance = torch.full_like(self.x, math.inf)
         self._clearance = torch.full_like(self.x, math.inf)
+        self._calls = 0  # step() calls since the reset: no robot has taken more steps
         self._check(torch.ones_like(self.outcome, dtype=torch.bool))
         return self.state()
 
@@ -210,18 +213,20 @@ class BatchRobots:
         depend on the batch."""
         other = BatchRobots(self.config)
         other._adopt(self.scenarios.select(keep))
-        other.generator = self.generator
+        other.generator, other._calls = self.generator, self._calls
         for name in ("x", "y", "theta", "outcome", "steps", "abs_phi_sum", "min_clearance", "_clearance"):
             setattr(other, name, getattr(self, name)[keep])
         return other
 
     def _adopt(self, s: Scenarios) -> None:
         """Take the scenarios' targets and obstacles (the per-robot constants of a batch): the file's columns
-        become one :class:`~neurofuzzy.world.obstacles.Obstacles`. One disc each is stored column by column, so
-        the one-disc code reads its x, y, r without a copy at every step."""
+        become one :class:`~neurofuzzy.world.obstacles.Obstacles`, its discs stored column by column: the per-step
+        arithmetic reads each of x, y, r as a contiguous ``(R, K)`` tensor (strided reads of ``(R, K, 3)`` made
+        the cluttered steps ~25 % slower)."""
         self.scenarios = s
-        world = s.obstacles()
-        self.obstacles = world.columnar() if world.single else world
+        self.obstacles = s.obstacles().columnar()
+        # one disc each: its (R,) columns once, for the clearance at every step (obstacles.clearance's formula)
+        self._disc = self.obstacles.first_disc() if self.obstacles.single else None
 
     def state(self) -> RobotState:
         s = self.scenarios
@@ -236,10 +241,18 @@ class BatchRobots:
         from ``before``, the previous position), then goal, then timeout."""
         s, c = self.scenarios, self.config
         if c.has_body:
-            clearance = body_clearance(self.obstacles, self.x, self.y, self.theta, c) - c.robot_radius
+            clearance = body_clearance(self.obstacles, self.x, self.y, self.theta, c)
+        elif self._disc is not None:
+            ox, oy, r = self._disc
+            clearance = torch.hypot(ox - self.x, oy - self.y) - r
         else:
-            clearance = obstacle_clearance(self.obstacles, self.x, self.y) - c.robot_radius
-        self.min_clearance = torch.where(moved, torch.minimum(self.min_clearance, clearance), self.min_clearance)
+            clearance = obstacle_clearance(self.obstacles, self.x, self.y)
+        if c.robot_radius:  # (x - 0.0 is x, bit for bit: the point robot skips the op)
+            clearance = clearance - c.robot_radius
+        # An ended robot stands where it ended, and its clearance there was taken when it last moved (at the same
+        # row of the same batch: compaction drops ended robots), so the minimum and the last clearance need no
+        # mask: for it they come out as they were.
+        self.min_clearance = torch.minimum(self.min_clearance, clearance)
         at_goal = torch.hypot(s.goal_x - self.x, s.goal_y - self.y) <= c.goal_tolerance
         collided = clearance < 0
         if before is not None and c.has_body:
@@ -251,12 +264,12 @@ class BatchRobots:
             if bool(near.any()):
                 hit = chord_hits(self.obstacles, *before, self.x, self.y, c.robot_radius)
                 collided = collided | (near & hit)
-        self._clearance = torch.where(moved, clearance, self._clearance)
-        new = torch.where(
-            collided,
-            Outcome.COLLISION,
-            torch.where(at_goal, Outcome.GOAL, torch.where(self.steps >= c.max_steps, Outcome.TIMEOUT, 0)),
-        ).to(torch.int8)
+        self._clearance = clearance
+        codes = _outcome_codes(self.x.device)
+        later = codes[Outcome.RUNNING]
+        if self._calls >= c.max_steps:  # no robot has taken more steps than step() was called
+            later = torch.where(self.steps >= c.max_steps, codes[Outcome.TIMEOUT], later)
+        new = torch.where(collided, codes[Outcome.COLLISION], torch.where(at_goal, codes[Outcome.GOAL], later))
         self.outcome = torch.where(moved, new, self.outcome)
 
     def step(self, phi: torch.Tensor) -> RobotState:
@@ -265,6 +278,7 @@ class BatchRobots:
         moving = self.active
         phi = phi.to(self.x.dtype).clamp(-c.phi_max, c.phi_max)
         nx, ny, nt = integrate(self.x, self.y, self.theta, phi, c)
+        self._calls += 1
         before = (self.x, self.y)
         self.x = torch.where(moving, nx, self.x)
         self.y = torch.where(moving, ny, self.y)
@@ -281,6 +295,17 @@ class BatchRobots:
         return SimulationResult(
             self.outcome, self.steps, steps_f * (c.speed * c.dt), self.min_clearance, effort, trajectory
         )
+
+
+_CODES: dict[torch.device, tuple[torch.Tensor, ...]] = {}
+
+
+def _outcome_codes(device: torch.device) -> tuple[torch.Tensor, ...]:
+    """Every :class:`Outcome` as an int8 scalar tensor on ``device`` (indexed by the outcome): ``torch.where``
+    with them gives int8 directly, without a conversion per step."""
+    if device not in _CODES:
+        _CODES[device] = tuple(torch.tensor(int(o), dtype=torch.int8, device=device) for o in Outcome)
+    return _CODES[device]
 
 
 #: Seed of the simulated scan's noise and dropouts (each :meth:`BatchRobots.reset` restarts the draws).
@@ -328,6 +353,8 @@ def simulate(
         raise ValueError("give exactly one of controller or steering")
     if threads is None:
         threads = DEFAULT_THREADS
+    if scenarios.start_x.device.type == "cpu":
+        _keep_freed_memory()
     if scenarios.start_x.device.type != "cpu" or threads in (0, torch.get_num_threads()):
         return _simulate(scenarios, controller, steering, config, record)
     previous = torch.get_num_threads()
@@ -336,6 +363,33 @@ def simulate(
         return _simulate(scenarios, controller, steering, config, record)
     finally:
         torch.set_num_threads(previous)
+
+
+#: glibc's malloc settings (bytes) :func:`simulate` makes once per process on Linux: blocks up to 32 MiB come from
+#: the heap rather than from fresh mmap pages, and up to 256 MiB of freed heap stay with the process.
+MALLOC_MMAP_THRESHOLD = 32 << 20
+MALLOC_TRIM_THRESHOLD = 256 << 20
+_malloc_tuned = False
+
+
+def _keep_freed_memory() -> None:
+    """Let glibc keep and reuse the memory of the loop's temporaries (Linux only, once per process).
+
+    Every step of the loop allocates and frees the same few dozen tensors. With glibc's adaptive defaults a
+    temporary above 128 KiB (a (21, B) controller term from B = 780 float64 robots on, an (R, K) one at R = 10,000)
+    is mapped fresh or the heap top is trimmed and regrown, so the kernels spend their time faulting in zeroed
+    pages (docs/simulation.md). Fixed thresholds make glibc reuse the freed blocks. Results do not change (only
+    where the memory comes from)."""
+    global _malloc_tuned
+    if _malloc_tuned or not sys.platform.startswith("linux"):
+        return
+    _malloc_tuned = True
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, MALLOC_MMAP_THRESHOLD)  # M_MMAP_THRESHOLD
+        libc.mallopt(-1, MALLOC_TRIM_THRESHOLD)  # M_TRIM_THRESHOLD
+    except (OSError, AttributeError):  # not glibc (musl, ...): its allocator as it is
+        pass
 
 
 def _simulate(
