@@ -25,6 +25,8 @@ import json
 import sys
 import tempfile
 import time
+from dataclasses import replace
+from itertools import product
 from pathlib import Path
 
 import torch
@@ -55,6 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-expert", action="store_true", help="leave the scripted expert out")
     ap.add_argument("--law-offset", type=float, default=0.0, help="law and LiDAR ahead of the rear axle, units")
     ap.add_argument("--lag", choices=("native", "compensate"), default="native")
+    ap.add_argument("--d-obs-from", nargs="+", choices=("reference", "body"), default=["reference"],
+                    help="d_obs from the law's point and/or from the car's body (each controller driven with each; "
+                    "default: reference)")  # fmt: skip
     ap.add_argument("--json", help="write the summaries here")
     ap.add_argument("--csv", help="write one row per world and controller here")
     ap.add_argument("--render", help="draw the default (else paper) controller's drive in the first world of the "
@@ -77,17 +82,20 @@ def main(argv: list[str] | None = None) -> int:
             paths = write_worlds(make_worlds(kind, a.n, a.seed, car, DEFAULT_CONFIG), Path(tmp) / kind)
             envs = open_worlds(paths)  # made once, reset for each controller
             try:
-                for label, policy in policies.items():
-                    if label == "scripted expert" and kind not in EXPERT_KINDS:
+                for (name, policy), source in product(policies.items(), a.d_obs_from):
+                    if name == "scripted expert" and (kind not in EXPERT_KINDS or source != a.d_obs_from[0]):
                         continue
+                    config = replace(DEFAULT_CONFIG, d_obs_from=source)
+                    several = len(a.d_obs_from) > 1 and name != "scripted expert"
+                    label = f"{name}, d_obs from {source}" if several else name
                     t0 = time.perf_counter()
-                    draw = bool(a.render) and kind == a.kinds[-1] and label == list(controllers)[-1]
-                    runs = drive_many(paths, policy, config=DEFAULT_CONFIG, lag=a.lag, fast=not a.env_step,
-                                      envs=envs)  # fmt: skip
+                    draw = bool(a.render) and kind == a.kinds[-1] and name == list(controllers)[-1]
+                    draw = draw and source == a.d_obs_from[-1]
+                    runs = drive_many(paths, policy, config=config, lag=a.lag, fast=not a.env_step, envs=envs)
                     if draw:  # the first world again, recorded
                         from neurofuzzy.irsim.render import render_run
 
-                        one = drive_many(paths[:1], policy, config=DEFAULT_CONFIG, lag=a.lag, record=True,
+                        one = drive_many(paths[:1], policy, config=config, lag=a.lag, record=True,
                                          fast=not a.env_step, envs=envs[:1])  # fmt: skip
                         render_run(one[0], a.render, DEFAULT_CONFIG)
                     these = run_rows(runs, label, DEFAULT_CONFIG)
@@ -107,7 +115,8 @@ def main(argv: list[str] | None = None) -> int:
             finally:
                 for env in envs:
                     env.end(0)
-    print(f"\n{a.n} worlds of each kind, seed {a.seed}, law offset {a.law_offset}, lag {a.lag}; "
+    print(f"\n{a.n} worlds of each kind, seed {a.seed}, law offset {a.law_offset}, lag {a.lag}, d_obs from "
+          f"{' and '.join(a.d_obs_from)}; "
           f"{time.perf_counter() - started:.0f} s wall, 1 thread")  # fmt: skip
     print(format_summaries(summaries))
     if a.json:
@@ -119,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
             "default": a.default,
             "target": a.target,
             "env_step": a.env_step,
+            "d_obs_from": a.d_obs_from,
         }
         write_text_atomic(a.json, json.dumps({"settings": meta, "summaries": summaries}, indent=2) + "\n")
     if a.csv:

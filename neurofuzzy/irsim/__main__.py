@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from neurofuzzy.irsim import IrsimMissingError
@@ -51,6 +52,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="UNITS",
         help="the law's point ahead of the rear axle (default: the world's, else 0)",
     )
+    ap.add_argument(
+        "--d-obs-from",
+        choices=("reference", "body"),
+        default="reference",
+        help="d_obs from the law's point, or from the robot's body in the world (0 = contact; default: %(default)s)",
+    )
     ap.add_argument("--csv", metavar="OUT", help="write one row per world and controller here (atomically)")
     ap.add_argument("--render", metavar="OUT", help="draw the first world's drive (.gif or .png)")
     ap.add_argument("--record-drives", metavar="DIR", help="write the first controller's runs as drive files here")
@@ -80,10 +87,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (WorldFileError, *INPUT_ERRORS) as e:
         return fail(str(e))
     record = bool(a.render or a.record_drives)
+    config = replace(DEFAULT_CONFIG, d_obs_from=a.d_obs_from)
     rows, summaries = [], []
     try:
         for i, (spec, policy) in enumerate(policies.items()):
-            runs = drive_many(paths, policy, sensing=a.sensing, lag=a.lag, law_offset=a.law_offset,
+            runs = drive_many(paths, policy, config=config, sensing=a.sensing, lag=a.lag, law_offset=a.law_offset,
                               record=record and i == 0)  # fmt: skip
             these = run_rows(runs, spec, DEFAULT_CONFIG)
             rows += these
@@ -108,7 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (WorldFileError, ValueError, OSError) as e:
         return fail(str(e))
     print(f"worlds: {len(paths)} ({Path(a.worlds[0])}{' ...' if len(a.worlds) > 1 else ''}); sensing {a.sensing}, "
-          f"lag {a.lag}")  # fmt: skip
+          f"lag {a.lag}, d_obs from {a.d_obs_from}")  # fmt: skip
     print(format_summaries(summaries))
     return 0
 

@@ -34,6 +34,7 @@ from neurofuzzy.irsim.conventions import (
     LAG_MODES,
     action,
     applied_steering,
+    body_box_of,
     compensate_lag,
     law_pose,
     lidar_mount,
@@ -194,6 +195,7 @@ class _World:
         if sensing == "exact" and not self.all_circles:
             raise ValueError(f"{name}: exact sensing needs a world of circles")
         self.mount = lidar_mount(robot, law_offset) if sensing == "lidar" else None
+        self.box = body_box_of(robot, law_offset) if config.d_obs_from == "body" else None
         self.goal = tuple(float(v) for v in np.asarray(robot.goal, dtype=float).reshape(-1)[:2])
         self.rows: dict[str, list] | None = {k: [] for k in RECORD_KEYS} if record else None
         self.x, self.y, self.theta = law_pose(robot.state, law_offset)
@@ -281,7 +283,12 @@ class _World:
 
 
 def _perceive(worlds: list[_World], config: RobotConfig) -> Perception:
-    """The perception of each of ``worlds``, ``(N,)`` each."""
+    """The perception of each of ``worlds``, ``(N,)`` each (``config.d_obs_from == "body"``: d_obs from each
+    world's robot body, :func:`~neurofuzzy.irsim.conventions.body_box_of`)."""
+    box = worlds[0].box
+    if any(w.box != box for w in worlds):  # robots of different bodies: one world at a time
+        parts = [_perceive([w], config) for w in worlds]
+        return Perception(*(torch.cat([getattr(p, f) for p in parts]) for f in Perception._fields))
     if worlds[0].mount is None:  # exact: our geometry perception of the current circles
         tables = [w.circles() for w in worlds]
         k = max(len(t) for t in tables)
@@ -291,8 +298,12 @@ def _perceive(worlds: list[_World], config: RobotConfig) -> Perception:
             obs[i, : len(t)], mask[i, : len(t)] = t, True
         x, y, th = (torch.tensor([getattr(w, a) for w in worlds], dtype=DTYPE) for a in ("x", "y", "theta"))
         gx, gy = (torch.tensor([w.goal[i] for w in worlds], dtype=DTYPE) for i in (0, 1))
-        scene = Scene(x, y, th, gx, gy, Obstacles.from_discs(obs, mask))
-        return perceive_scene(scene, config)
+        world = Obstacles.from_discs(obs, mask)
+        if box is not None:
+            from neurofuzzy.world.body_view import perceive_from_body
+
+            return perceive_from_body(x, y, th, world, config, box)
+        return perceive_scene(Scene(x, y, th, gx, gy, world), config)
     if all(w.stepper is not None for w in worlds):  # the static stepper's arrays, no message round trip
         first = worlds[0].stepper.lidar
         same = all(w.stepper.lidar.number == first.number and w.mount == worlds[0].mount for w in worlds)
@@ -300,14 +311,14 @@ def _perceive(worlds: list[_World], config: RobotConfig) -> Perception:
             ranges = np.stack([np.where(w.stepper.valid, w.stepper.ranges, np.inf) for w in worlds])
             batch = LaserScan(torch.from_numpy(ranges), float(first.angle_min), float(first.angle_inc),
                               float(first.range_min), float(first.range_max))  # fmt: skip
-            return perceive_scan(batch, config.field_of_view_deg, config.sensor_range, *worlds[0].mount)
+            return perceive_scan(batch, config.field_of_view_deg, config.sensor_range, *worlds[0].mount, box)
     scans = [scan_from_message(w.scan_message()) for w in worlds]
     first = scans[0]
     geometry = lambda sc: (sc.n_beams, sc.angle_min, sc.angle_increment, sc.range_min, sc.range_max)  # noqa: E731
     if all(geometry(sc) == geometry(first) and w.mount == worlds[0].mount for sc, w in zip(scans, worlds, strict=True)):
         batch = LaserScan(torch.stack([sc.ranges for sc in scans]), *geometry(first)[1:])  # (N, B): one call
-        return perceive_scan(batch, config.field_of_view_deg, config.sensor_range, *worlds[0].mount)
-    parts = [perceive_scan(sc, config.field_of_view_deg, config.sensor_range, *w.mount) for sc, w in
+        return perceive_scan(batch, config.field_of_view_deg, config.sensor_range, *worlds[0].mount, box)
+    parts = [perceive_scan(sc, config.field_of_view_deg, config.sensor_range, *w.mount, box) for sc, w in
              zip(scans, worlds, strict=True)]  # fmt: skip
     return Perception(*(torch.stack([getattr(p, f) for p in parts]) for f in Perception._fields))
 

@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from neurofuzzy.world.body import BodyBox
 from neurofuzzy.world.laser_scan import LaserScan, perceive_scan
 from neurofuzzy.world.navigation import DEFAULT_CONFIG, Perception, RobotConfig
 
@@ -186,14 +187,37 @@ def lidar_mount(robot: Any, law_offset: float) -> tuple[float, float, float]:
     return float(off[0]) - law_offset, float(off[1]), float(off[2]) if off.size > 2 else 0.0
 
 
+def body_box_of(robot: Any, law_offset: float) -> BodyBox:
+    """The IR-SIM robot's body as a box in the law's frame (``--d-obs-from body``): the bounding rectangle of its
+    geometry at the current pose, turned into the rear axle's frame and moved back by ``law_offset`` (a circle:
+    its centre, rounded by its radius)."""
+    import shapely
+
+    xr, yr, th = (float(v) for v in np.asarray(robot.state, dtype=float).reshape(-1)[:3])
+    g = robot.geometry
+    c, s = math.cos(th), math.sin(th)
+    if getattr(robot, "shape", None) == "circle":
+        p = g.centroid
+        ux, uy = (p.x - xr) * c + (p.y - yr) * s, -(p.x - xr) * s + (p.y - yr) * c
+        return BodyBox(ux - law_offset, uy, 0.0, 0.0, float(robot.radius))
+    xy = shapely.get_coordinates(g)
+    ux, uy = (xy[:, 0] - xr) * c + (xy[:, 1] - yr) * s, -(xy[:, 0] - xr) * s + (xy[:, 1] - yr) * c
+    return BodyBox((ux.max() + ux.min()) / 2 - law_offset, (uy.max() + uy.min()) / 2, (ux.max() - ux.min()) / 2,
+                   (uy.max() - uy.min()) / 2, 0.0)  # fmt: skip
+
+
 def scan_perception(
-    message: Mapping[str, Any], mount: tuple[float, float, float], config: RobotConfig = DEFAULT_CONFIG
+    message: Mapping[str, Any],
+    mount: tuple[float, float, float],
+    config: RobotConfig = DEFAULT_CONFIG,
+    body: BodyBox | None = None,
 ) -> Perception:
     """theta_obs (deg, the paper's sign), d_obs (units) and seen, each ``(1,)``, from IR-SIM's scan dict: the
-    nearest valid return in view of the law's point (``mount`` from :func:`lidar_mount`)."""
+    nearest valid return in view of the law's point (``mount`` from :func:`lidar_mount`); with ``body``
+    (:func:`body_box_of`), the return nearest to the body and d_obs from the body."""
     scan = scan_from_message(message)
     scan = LaserScan(scan.ranges.unsqueeze(0), scan.angle_min, scan.angle_increment, scan.range_min, scan.range_max)
-    return perceive_scan(scan, config.field_of_view_deg, config.sensor_range, *mount)
+    return perceive_scan(scan, config.field_of_view_deg, config.sensor_range, *mount, body)
 
 
 def robot_problems(robot: Any, config: RobotConfig = DEFAULT_CONFIG) -> list[str]:

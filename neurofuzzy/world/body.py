@@ -18,6 +18,8 @@ out (it moves the front corners by at most reach x 0.029 / 2 ~ 0.04 units sidewa
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import torch
 
 from neurofuzzy.world.navigation import RobotConfig
@@ -27,6 +29,32 @@ from neurofuzzy.world.obstacles import Obstacles, inside_polygon, segment_closes
 def _box(config: RobotConfig) -> tuple[float, float, float]:
     """``(centre ahead of the reference point, half length, half width)``."""
     return config.length / 2 - config.rear_overhang, config.length / 2, config.width / 2
+
+
+class BodyBox(NamedTuple):
+    """The body as a rounded box in the reference point's frame (units): centre ``(cx, cy)``, half sizes
+    ``hx, hy`` (0, 0 for a point or a disc) and rounding ``radius`` (``robot_radius``)."""
+
+    cx: float
+    cy: float
+    hx: float
+    hy: float
+    radius: float
+
+
+def body_box(config: RobotConfig) -> BodyBox:
+    """The body of ``config``: the rectangle (rounded by ``robot_radius``), else the disc of ``robot_radius``
+    (a point when 0) round the reference point."""
+    if not config.has_body:
+        return BodyBox(0.0, 0.0, 0.0, 0.0, config.robot_radius)
+    cx, hx, hy = _box(config)
+    return BodyBox(cx, 0.0, hx, hy, config.robot_radius)
+
+
+def body_distance(px: torch.Tensor, py: torch.Tensor, box: BodyBox) -> torch.Tensor:
+    """Signed distance (units, negative inside) from the body ``box`` to points ``(...)`` given in the reference
+    point's frame (x ahead, y left). A point body gives ``hypot(px, py)``."""
+    return box_signed_distance(px - box.cx, py - box.cy, box.hx, box.hy) - box.radius
 
 
 def _to_body(px: torch.Tensor, py: torch.Tensor, x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor,
@@ -80,6 +108,24 @@ def _segment_box_distance(ax, ay, bx, by, hx: float, hy: float) -> torch.Tensor:
         cx, cy = corner[0].expand_as(ax), corner[1].expand_as(ax)
         gap = torch.minimum(gap, segment_closest(seg.unsqueeze(-2), cx, cy)[0].squeeze(-1))
     return torch.where(meet, -depth, gap)
+
+
+def segment_box_nearest(ax, ay, bx, by, hx: float, hy: float):  # noqa: ANN001, ANN201 - (R, K) each
+    """:func:`_segment_box_distance` and the segment's point where it is reached, ``(dist, qx, qy)`` each
+    ``(R, K)`` (box frame): an end of the segment, or a box corner's nearest point on it (where the segment meets
+    the box, the candidate of least gap: any point of contact serves)."""
+    one, zero = torch.ones_like(ax), torch.zeros_like(ax)
+    meet, depth = _sat_overlap([ax, bx], [ay, by], hx, hy, [(one, zero), (zero, one), _unit_normal(bx - ax, by - ay)])
+    gaps, qxs, qys = [box_signed_distance(ax, ay, hx, hy), box_signed_distance(bx, by, hx, hy)], [ax, bx], [ay, by]
+    seg = torch.stack([ax, ay, bx, by], dim=-1).unsqueeze(-2)  # (R, K, 1, 4)
+    for corner in _corners(hx, hy, ax)[:, :2]:
+        d, qx, qy = segment_closest(seg, corner[0].expand_as(ax), corner[1].expand_as(ax))
+        gaps.append(d.squeeze(-1))
+        qxs.append(qx.squeeze(-1))
+        qys.append(qy.squeeze(-1))
+    gap, k = torch.stack(gaps).min(0, keepdim=True)
+    qx, qy = torch.stack(qxs).gather(0, k)[0], torch.stack(qys).gather(0, k)[0]
+    return torch.where(meet, -depth, gap[0]), qx, qy
 
 
 def body_clearance(world: Obstacles, x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor,

@@ -18,7 +18,9 @@ field               shape        meaning (ROS LaserScan)
 surface point within ``sensor_range`` of the reference point and within ``field_of_view_deg`` of its heading.
 The sensor may be mounted away from the reference point (``mount_x``, ``mount_y`` in units, ``mount_yaw`` in rad,
 in the reference point's frame): each return is moved into that frame first, so θ_obs and d_obs are always the
-reference point's, as the navigation law expects.
+reference point's, as the navigation law expects. With a body (``--d-obs-from body``) the return in view
+nearest to the body wins and d_obs is its distance from the body (θ_obs is still its bearing from the reference
+point; :mod:`neurofuzzy.world.body_view`).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from neurofuzzy.world.body import BodyBox, body_distance
 from neurofuzzy.world.navigation import Perception, theta_obs_from_bearing
 
 
@@ -109,6 +112,7 @@ def perceive_scan(
     mount_x: float = 0.0,
     mount_y: float = 0.0,
     mount_yaw: float = 0.0,
+    body: BodyBox | None = None,
 ) -> Perception:
     """The controller's inputs from a scan: the **nearest valid return in view**.
 
@@ -117,6 +121,9 @@ def perceive_scan(
         field_of_view_deg: a return is in view when its bearing from the reference point is within ± this, deg.
         sensor_range: ... and its distance from the reference point at most this, units.
         mount_x, mount_y, mount_yaw: the sensor's pose in the reference point's frame (units, units, rad).
+        body: None: d_obs is a return's distance from the reference point; a body (in the reference point's
+            frame): the return nearest to the body wins and d_obs is its distance from the body, clamped at 0
+            (:mod:`neurofuzzy.world.body_view`).
 
     Returns:
         :class:`~neurofuzzy.world.navigation.Perception` with ``theta_obs`` (deg, negative = left), ``d_obs``
@@ -124,7 +131,7 @@ def perceive_scan(
         is in view, ``seen`` is False, ``theta_obs`` 0 and ``d_obs`` ``inf`` (a scan knows nothing further).
     """
     r = torch.where(scan.valid(), scan.ranges, torch.nan)
-    return perceive_returns(r, scan.angles(), field_of_view_deg, sensor_range, mount_x, mount_y, mount_yaw)
+    return perceive_returns(r, scan.angles(), field_of_view_deg, sensor_range, mount_x, mount_y, mount_yaw, body)
 
 
 def perceive_returns(
@@ -135,6 +142,7 @@ def perceive_returns(
     mount_x: float = 0.0,
     mount_y: float = 0.0,
     mount_yaw: float = 0.0,
+    body: BodyBox | None = None,
 ) -> Perception:
     """:func:`perceive_scan` for returns given beam by beam: ``ranges`` ``(..., C)`` (``nan`` = not a valid
     return) at sensor-frame ``angles`` (rad, ``(..., C)`` or ``(C,)``), e.g. the few beams the simulated sensor
@@ -144,9 +152,11 @@ def perceive_returns(
     dist = torch.hypot(px, py)
     theta_obs = theta_obs_from_bearing(torch.atan2(py, px))  # (..., C), deg, the paper's sign
     in_view = (dist <= sensor_range) & (theta_obs.abs() <= field_of_view_deg)  # False where nan
-    d = torch.where(in_view, dist, torch.inf)
+    d = torch.where(in_view, dist if body is None else body_distance(px, py, body), torch.inf)
     k = d.argmin(dim=-1, keepdim=True)  # (..., 1)
     d_obs = d.gather(-1, k).squeeze(-1)
+    if body is not None:
+        d_obs = d_obs.clamp_min(0.0)
     seen = torch.isfinite(d_obs)
     theta = torch.where(seen, theta_obs.gather(-1, k).squeeze(-1), torch.zeros_like(d_obs))
     return Perception(theta, d_obs, seen)

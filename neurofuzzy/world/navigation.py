@@ -74,6 +74,10 @@ class RobotConfig:
     perception: Literal["geometry", "scan"] = setting(
         "geometry", "what the controller's inputs come from: geometry (the exact nearest surface in view) or scan "
         "(a simulated range sensor, ROS LaserScan conventions; docs/simulation.md)", flag="--perception")  # fmt: skip
+    d_obs_from: Literal["reference", "body"] = setting(
+        "reference", "where d_obs is measured from: reference (the reference point, the paper's) or body (the "
+        "body of --robot-length/-width/-rear-overhang or --robot-radius, 0 = contact; docs/simulation.md)",
+        flag="--d-obs-from")  # fmt: skip
     scan_beams: int = setting(181, "beams of the simulated scan, evenly spaced over --scan-fov-deg", "beams",
                               flag="--scan-beams", minimum=2, applies=_scanning,
                               applies_text="--perception scan")  # fmt: skip
@@ -256,9 +260,14 @@ def perceive_scene(scene: Scene, config: RobotConfig, generator: torch.Generator
     (:attr:`~neurofuzzy.world.obstacles.Obstacles.single`) runs the paper's one-obstacle formula; discs alone
     the padded disc code; segments :func:`perceive_obstacles`. ``config.perception == "scan"`` perceives through
     the simulated range sensor instead (:func:`neurofuzzy.world.range_sensor.perceive_by_scan`, its noise drawn
-    from ``generator``).
+    from ``generator``). ``config.d_obs_from == "body"`` measures d_obs from the robot's body instead of the
+    reference point (:mod:`neurofuzzy.world.body_view`).
     """
     world = scene.obstacles
+    if config.perception == "geometry" and config.d_obs_from == "body":
+        from neurofuzzy.world.body_view import perceive_from_body
+
+        return perceive_from_body(scene.x, scene.y, scene.theta, world, config)
     if config.perception == "scan":
         from neurofuzzy.world.range_sensor import perceive_by_scan
 

@@ -33,10 +33,12 @@ import math
 
 import torch
 
+from neurofuzzy.world.body import body_box, body_distance
+from neurofuzzy.world.body_view import nearest_to_body
 from neurofuzzy.world.laser_scan import LaserScan, perceive_returns, perceive_scan
 from neurofuzzy.world.navigation import Perception, RobotConfig
 from neurofuzzy.world.obstacles import Obstacles
-from neurofuzzy.world.rays import disc_hits, nearest_in_wedge, ray_distances, segment_hits
+from neurofuzzy.world.rays import WedgeNearest, disc_hits, nearest_in_wedge, ray_distances, segment_hits
 
 #: Primitives (the nearest in the sensor's wedge) whose beams are cast; more only where it could matter.
 CANDIDATES = 2
@@ -136,7 +138,8 @@ def perceive_by_scan(
     b = config.scan_beams
     fov = math.radians(config.scan_fov_deg)
     yaw = math.radians(config.scan_mount_yaw_deg)
-    mount = (config.scan_mount_x, config.scan_mount_y, yaw)
+    body = body_box(config) if config.d_obs_from == "body" else None
+    mount = (config.scan_mount_x, config.scan_mount_y, yaw, body)
     nothing = Perception(torch.zeros_like(x), torch.full_like(x, torch.inf), torch.zeros_like(x, dtype=torch.bool))
     if config.scan_mount_x != 0 or config.scan_mount_y != 0:  # off the reference point: every beam is cast
         scan = simulate_scan(world, x, y, theta, config, generator)
@@ -151,7 +154,12 @@ def perceive_by_scan(
         return nothing
     mid = (lo + hi) / 2
     st = theta + yaw
-    near = nearest_in_wedge(world, x, y, theta + mid, (hi - lo) / 2, min(config.scan_range, config.sensor_range))
+    reach = min(config.scan_range, config.sensor_range)
+    if body is None:
+        near = nearest_in_wedge(world, x, y, theta + mid, (hi - lo) / 2, reach)
+    else:  # each primitive's point nearest to the body in the wedge; its bearing relative to the wedge's middle
+        b_near = nearest_to_body(world, x, y, theta, (hi - lo) / 2, reach, body, centre=mid)
+        near = WedgeNearest(b_near.distance, b_near.bearing)
     noisy = config.scan_noise_std > 0 or config.scan_dropout > 0
     # The two beams around the nearest point, and one more each side (a beam exactly on the view's edge may fall
     # out of it by rounding, leaving its inner neighbour the nearest); with noise, NOISY_WINDOW more.
@@ -222,7 +230,6 @@ def perceive_by_scan(
         dist, k = first, k1
     centre = torch.floor((near.bearing.gather(-1, k) + (mid - yaw) - angle_min) / inc).long()  # (R, j)
     in_view = _beams_in_view(config, x)
-    reach = min(config.scan_range, config.sensor_range)
 
     def window(rows: torch.Tensor | None, jj: int) -> Perception:
         """The nearest primitive's window of beams, each cast against the jj nearest primitives (the nearer
@@ -242,7 +249,13 @@ def perceive_by_scan(
         keep = in_view[idx] & ok & (r >= 0) & (r <= reach)
         if config.scan_dropout > 0:
             keep &= torch.rand(r.shape, generator=generator, dtype=r.dtype, device=r.device) >= config.scan_dropout
-        best, which = torch.where(keep, r, torch.inf).min(dim=-1, keepdim=True)  # (R', 1)
+        if body is None:
+            best, which = torch.where(keep, r, torch.inf).min(dim=-1, keepdim=True)  # (R', 1)
+        else:  # the return nearest to the body
+            a = beam + yaw
+            key = body_distance(r * torch.cos(a), r * torch.sin(a), body)
+            which = torch.where(keep, key, torch.inf).argmin(dim=-1, keepdim=True)
+            best = torch.where(keep.gather(-1, which), r.gather(-1, which), torch.inf)
         return perceive_returns(torch.where(torch.isfinite(best), best, torch.nan), beam.gather(-1, which),
                                 config.field_of_view_deg, config.sensor_range, *mount)  # fmt: skip
 
