@@ -125,6 +125,16 @@ def segment_box_nearest(ax, ay, bx, by, hx: float, hy: float):  # noqa: ANN001, 
         qys.append(qy.squeeze(-1))
     gap, k = torch.stack(gaps).min(0, keepdim=True)
     qx, qy = torch.stack(qxs).gather(0, k)[0], torch.stack(qys).gather(0, k)[0]
+    # Meeting the box: the middle of the segment's piece inside it (Liang-Barsky clipping), a point in contact.
+    t0, t1 = torch.zeros_like(ax), torch.ones_like(ax)
+    for p, q, h in ((ax, bx - ax, hx), (ay, by - ay, hy)):
+        safe = torch.where(q != 0, q, torch.ones_like(q))
+        lo, hi = torch.minimum((-h - p) / safe, (h - p) / safe), torch.maximum((-h - p) / safe, (h - p) / safe)
+        t0 = torch.where(q != 0, torch.maximum(t0, lo), t0)
+        t1 = torch.where(q != 0, torch.minimum(t1, hi), t1)
+    t = (t0 + t1) / 2
+    clipped = meet & (t0 <= t1)
+    qx, qy = torch.where(clipped, ax + t * (bx - ax), qx), torch.where(clipped, ay + t * (by - ay), qy)
     return torch.where(meet, -depth, gap[0]), qx, qy
 
 
