@@ -178,3 +178,11 @@ def test_the_default_is_the_reference_point():
     assert float(p.d_obs[0]) == pytest.approx(8.0, abs=1e-12)  # the reference point's, the body notwithstanding
     q = perceive_from_body(t(0.0), t(0.0), t(0.0), Obstacles.disc(t(10.0), t(0.0), t(2.0)), CAR)
     assert float(q.d_obs[0]) == pytest.approx(5.7, abs=1e-12)
+
+
+def test_the_gym_environment_and_drive_scans_see_from_the_body():
+    from neurofuzzy.envs.environment import _scan_view
+
+    theta, d, seen = _scan_view([(10.0, 0.0, 2.0)], 0.0, 0.0, 0.0, CAR)
+    assert seen and d == pytest.approx(5.7, abs=1e-9) and theta == pytest.approx(0.0, abs=1e-9)
+    assert _scan_view([(10.0, 0.0, 2.0)], 0.0, 0.0, 0.0, replace(SCAN, d_obs_from="reference"))[1] == pytest.approx(8)

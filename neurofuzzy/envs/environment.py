@@ -199,7 +199,8 @@ class ObstacleAvoidanceEnv(gym.Env):
                 best_d, best_t, seen_any = d, t, True
         if not seen_any:
             best_d, best_t = near_d, near_t
-        if c.perception == "scan":  # the simulated range sensor (the vector env gets it from perceive_scene)
+        if c.perception == "scan" or c.d_obs_from == "body":  # the simulated range sensor, or d_obs from the
+            # body (the vector env gets both from perceive_scene)
             best_t, best_d, seen_any = _scan_view(self.obstacles, self.x, self.y, self.theta, c)
         return best_t, best_d, seen_any, clearance
 
@@ -453,10 +454,10 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
 
 
 def _scan_view(obstacles: list, x: float, y: float, theta: float, config: RobotConfig) -> tuple[float, float, bool]:
-    """(theta_obs deg, d_obs units, seen) of one robot through the simulated range sensor, among its discs."""
-    from neurofuzzy.world.range_sensor import perceive_by_scan
-
+    """(theta_obs deg, d_obs units, seen) of one robot among its discs through :func:`perceive_scene` (the
+    simulated range sensor, or d_obs from the body)."""
     discs = torch.tensor([list(o) for o in obstacles], dtype=torch.float64).reshape(1, -1, 3)
     one = torch.tensor([x], dtype=torch.float64), torch.tensor([y], dtype=torch.float64)
-    p = perceive_by_scan(Obstacles.from_discs(discs), *one, torch.tensor([theta], dtype=torch.float64), config)
+    pose = (*one, torch.tensor([theta], dtype=torch.float64))
+    p = perceive_scene(Scene(*pose, *one, Obstacles.from_discs(discs)), config)
     return float(p.theta_obs[0]), float(p.d_obs[0]), bool(p.seen[0])

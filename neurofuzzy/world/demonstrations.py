@@ -30,6 +30,7 @@ import torch
 from torch.utils.data import Dataset
 
 from neurofuzzy.atomic import atomic_path
+from neurofuzzy.world.body import body_box
 from neurofuzzy.world.drive_files import (
     INTENT_COLUMN,
     INTENT_TOLERANCE,
@@ -84,9 +85,10 @@ def perceive_drive(drive: Drive, config: RobotConfig = DEFAULT_CONFIG) -> Percep
     fov, reach = config.field_of_view_deg, config.sensor_range
     if drive.view == "scan":
         scan, parts = drive.scan, []
+        body = body_box(config) if config.d_obs_from == "body" else None
         for rows in torch.arange(len(drive)).split(SCAN_CHUNK):  # (chunk, B) temporaries, not (T, B)
             chunk = dataclasses.replace(scan, ranges=scan.ranges[rows])
-            parts.append(perceive_scan(chunk, fov, reach, *drive.scan_mount))
+            parts.append(perceive_scan(chunk, fov, reach, *drive.scan_mount, body))
         theta_obs, d_obs, seen = (torch.cat(p) for p in zip(*parts, strict=True))
         return Perception(theta_obs.to(drive.t.dtype), d_obs.to(drive.t.dtype), seen)
     if drive.view == "columns":
