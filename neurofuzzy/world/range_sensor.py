@@ -25,6 +25,11 @@ hits join the window's beams when its nearest point lies in the window, else bot
 scan), and where nothing was found both windows are. Checked against the whole noisy scan
 (tests/test_range_sensor.py: the same share seen, d_obs's bias and spread alike). A sensor mounted away from the
 reference point casts every beam (exact, slower).
+
+**d_obs from the body** (``d_obs_from = "body"``): the nearest points are each primitive's point nearest to the body
+in the wedge (:func:`neurofuzzy.world.body_view.nearest_to_body`), and the return nearest to the body wins. The
+same windows stay exact without noise: from a sensor inside the body, a convex primitive's body distance along
+the beams has one minimum, and an occluding return is never farther from the body than what it hides.
 """
 
 from __future__ import annotations
