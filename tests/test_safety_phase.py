@@ -12,6 +12,7 @@ from neurofuzzy.learn.safety_phase import UNSAFE_EXIT, SafetyPhase, SafetySettin
 from neurofuzzy.learn.training import TrainConfig, Trainer, TrainingData
 from neurofuzzy.learn.tuning import CMAESTuner, TuneConfig
 from neurofuzzy.train import main
+from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.navigation import DEFAULT_CONFIG
 from neurofuzzy.world.scenarios import SCENARIO_DIR, TRAIN_PATH, load_scenarios
 
@@ -85,6 +86,57 @@ def test_a_safe_controller_prints_no_warning_and_exits_0(unsafe_world, tmp_path,
     assert unsafe_line({"collisions": 0, "scenarios": 3, "ids": []}) == ""
 
 
+def test_near_misses_are_the_passes_closer_than_the_margin_without_a_collision():
+    layer = build_controller("shared", True, dtype=torch.float64)
+    suite = load_scenarios_text(HEADER + UNSAFE + FREE)
+    result = run_controller(layer, suite, DEFAULT_CONFIG)
+    free_clearance = float(result.min_clearance[1])
+    assert 1.0 < free_clearance < 100.0  # the free scenario passes its disc at a finite distance
+    below = validation_collisions(None, suite, DEFAULT_CONFIG, result, margin=free_clearance + 0.01)
+    above = validation_collisions(None, suite, DEFAULT_CONFIG, result, margin=free_clearance - 0.01)
+    assert below["collisions"] == above["collisions"] == 1 and below["ids"] == ["unsafe-0"]
+    assert below["near_misses"] == 1 and below["near_miss_ids"] == ["free-0"]  # the collision is not one too
+    assert above["near_misses"] == 0 and above["near_miss_ids"] == []
+
+
+def test_a_near_miss_on_validation_starts_the_safety_tuning(unsafe_world, tmp_path, capsys):
+    """Only the free scenario in validation: no collision, but with a margin of 1000 units every pass is too
+    close, so the safety phase runs (and, the tuning suite's unavoidable collision staying, spends its budget);
+    with the margin 0 it does not run."""
+    (unsafe_world / "free.csv").write_text(HEADER + FREE)
+    free = ["--validation-scenarios", str(unsafe_world / "free.csv"), "--safety-generations", "1",
+            "--safety-budget", "1000"]  # fmt: skip
+    for margin, runs in (("1000", True), ("0", False)):
+        out = tmp_path / f"run-{margin}"
+        assert main([*args(unsafe_world, out), *free, "--safety-margin", margin]) == 0
+        validation = json.loads((out / "metrics.json").read_text())["validation"]
+        assert validation["collisions"] == 0 and ("safety_tuning" in validation) == runs
+        assert "WARNING" not in capsys.readouterr().out  # a near miss is not a collision
+        if runs:
+            assert validation["near_misses_kept"] == 1 and validation["near_miss_ids"] == ["free-0"]
+            tuning = validation["safety_tuning"]
+            assert tuning["safety_margin"] == 1000 and tuning["tuning_near_misses_before"] == 1
+
+
+def test_the_margin_stage_follows_a_collision_free_tuning_suite():
+    """A tuning suite the table already drives collision-free: without a margin the phase ends at once and the
+    controller is untouched; with a margin no pass can keep (1000 units) it goes on to the margin stage and
+    spends its generations there, keeping the best candidate it found."""
+    suite = load_scenarios_text(HEADER + FREE + FREE.replace("free-0", "free-1").replace("40.0,3.0", "-6.0,4.0"))
+    results = {}
+    for margin in (0.0, 1000.0):
+        layer = build_controller("shared", True, dtype=torch.float64)
+        before = layer.flat_parameters().clone()
+        settings = SafetySettings(generations=3, sigma=0.1, sample=2, margin=margin)
+        summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(None, lambda s: None)
+        results[margin] = (summary, bool(torch.equal(layer.flat_parameters(), before)))
+    plain, strict = results[0.0][0], results[1000.0][0]
+    assert plain["tuning_collisions_before"] == 0 and plain["generations"] == 0 and results[0.0][1]
+    assert plain["stopped"] == "the tuning suites are safe (collision-free)" and not plain["margin_stage"]
+    assert strict["margin_stage"] and strict["generations"] == 3 and "3 generations" in strict["stopped"]
+    assert strict["tuning_near_misses_before"] == 2 and strict["tuning_collisions_after"] == 0
+
+
 def hard_tuning_suite(layer, n=6):
     """The first stress training scenarios the untrained controller collides in, and as many it passes."""
     suite = load_scenarios(SCENARIO_DIR / "stress-train.csv").select(range(120))
@@ -122,6 +174,17 @@ def test_safety_phase_resumes_to_the_same_controller():
     SafetyPhase(resumed, settings, suite, DEFAULT_CONFIG, seed=1).run(dict(mid), lambda s: None)
     for a, b in zip(whole.state_dict().values(), resumed.state_dict().values(), strict=True):
         assert torch.allclose(a, b, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("budget", [60, 200, 700])
+def test_the_phase_spends_no_more_scenario_runs_than_its_budget(budget):
+    """Restarts and the margin stage included: every search it begins must fit a generation and a last look."""
+    layer = build_controller("shared", True, dtype=torch.float64)
+    suite = hard_tuning_suite(layer)
+    settings = SafetySettings(generations=25, sigma=0.1, sample=3, margin=0.5)
+    summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(None, lambda s: None, budget_runs=budget)
+    assert 0 < summary["runs"] <= budget
+    assert "budget" in summary["stopped"] or "safe" in summary["stopped"]
 
 
 def test_a_budget_too_small_for_two_looks_is_said():

@@ -1,17 +1,22 @@
 """No silent unsafe controller: closed-loop safety tuning of a run's kept controller, on the tuning suites.
 
 After the aggregation rounds (and ``--tune cmaes``) the run drives its kept controller through the validation
-suites. If it collides in any of them, the run does not stop there: it tunes that controller with CMA-ES
+suites. If it collides in any of them, or passes closer than the safety margin (``--safety-margin``, units) to an
+obstacle, the run does not stop there: it tunes that controller with CMA-ES
 (:class:`~neurofuzzy.learn.tuning.CMAESTuner`, the task cost of issue 11 with a heavier collision weight) on the
 **tuning suites** (``--tune-scenarios``: one obstacle, cluttered and stress training suites), never on
-validation, which stays the check it reports. The search works on a *working set*: every tuning scenario the
-controller collides in or passes closer than the clearance margin, plus a seeded sample of the others (so a fix
-of the hard cases is not paid for elsewhere); the best candidate on the working set is kept. Whenever it is
-collision-free there, it drives the whole tuning suites: collision-free there ends the phase, else the new
-collisions join the working set and the search restarts from it. A generation budget (``--safety-generations``,
-sized to keep the default run within its time target) ends it otherwise. The validation suites are then driven
-again and the run reports what they say (:func:`validation_collisions`): ``metrics.json`` ``validation``, the
-last line of ``train.py``, and with ``--require-safe`` exit status 3.
+validation, which stays the check it reports. Within the phase a pass closer than the safety margin is *unsafe*
+and counts as a collision (in the cost's collision rate, the working set and the stop): a controller tuned only
+until its training scenarios were collision-free still grazed validation scenarios it had not seen, by a few
+hundredths of a unit (docs/safety.md), so the phase asks the tuning suites for a margin that leaves room for what
+it has not seen. The search works on a *working set*: every tuning scenario the controller is unsafe in or passes
+closer than the clearance target, plus a seeded sample of the others (so a fix of the hard cases is not paid for
+elsewhere); the best candidate on the working set is kept. Whenever it is safe there, it drives the whole tuning
+suites: safe there ends the phase, else the new unsafe scenarios join the working set and the search restarts
+from it. A generation budget (``--safety-generations``, sized to keep the default run within its time target)
+ends it otherwise. The validation suites are then driven again and the run reports what they say
+(:func:`validation_collisions`): ``metrics.json`` ``validation`` (collisions and near misses), the last line of
+``train.py`` (collisions), and with ``--require-safe`` exit status 3.
 
 Deterministic (seeded CMA-ES, seeded sample, a generation budget rather than a time budget), and resumable
 generation by generation: :meth:`SafetyPhase.run` takes the state :meth:`SafetyPhase.run` last handed to
@@ -63,6 +68,11 @@ class SafetySettings:
                           "target and this many other tuning scenarios",
                           "scenarios", minimum=0, flag="--safety-sample", applies=_enabled,
                           applies_text="--safety-tuning")  # fmt: skip
+    margin: float = setting(0.5, "a pass closer than this to an obstacle is unsafe: on validation it starts the "
+                            "safety tuning as a collision does; once the tuning suites are collision-free the tuning "
+                            "goes on, within its budget, until no pass there is closer (0: collisions only)",
+                            "units", minimum=0, flag="--safety-margin", legacy=0.0, applies=_enabled,
+                            applies_text="--safety-tuning")  # fmt: skip
     collision: float = setting(20.0, "its cost per unit collision rate (the task cost of --tune, heavier on "
                                "collisions)", "1", minimum=0, flag="--safety-collision-weight", applies=_enabled,
                                applies_text="--safety-tuning")  # fmt: skip
@@ -76,8 +86,9 @@ class SafetySettings:
     def __post_init__(self) -> None:
         check_fields(self)
 
-    def cost(self) -> TaskCost:
-        return TaskCost(collision=self.collision)
+    def cost(self, near_miss: float = 0.0) -> TaskCost:
+        """The phase's task cost; ``near_miss`` (units): passes closer than this count as collisions."""
+        return TaskCost(collision=self.collision, near_miss=near_miss)
 
 
 def validation_collisions(
@@ -85,14 +96,19 @@ def validation_collisions(
     scenarios: Scenarios,
     robot: RobotConfig,
     result: SimulationResult | None = None,
+    margin: float = 0.0,
 ) -> dict[str, Any]:
-    """``{"collisions": k, "scenarios": n, "ids": [...]}``: the validation scenarios ``controller`` collides in
-    (``result``: its drive through ``scenarios``, when it was already simulated; ``controller`` is then unused)."""
+    """``{"collisions": k, "scenarios": n, "ids": [...], "near_misses": m, "near_miss_ids": [...]}``: the
+    validation scenarios ``controller`` collides in, and those it passes closer than ``margin`` (units) without
+    colliding (``result``: its drive through ``scenarios``, when it was already simulated; ``controller`` is then
+    unused)."""
     if result is None:
         result = run_controller(controller, scenarios, robot)
-    outcome = result.outcome.to("cpu")
-    hit = torch.nonzero(outcome == Outcome.COLLISION).flatten().tolist()
-    return {"collisions": len(hit), "scenarios": len(scenarios), "ids": [scenarios.ids[i] for i in hit]}
+    collided = result.outcome.to("cpu") == Outcome.COLLISION
+    near = ~collided & (result.min_clearance.to("cpu") < margin)
+    hit, close = torch.nonzero(collided).flatten().tolist(), torch.nonzero(near).flatten().tolist()
+    return {"collisions": len(hit), "scenarios": len(scenarios), "ids": [scenarios.ids[i] for i in hit],
+            "near_misses": len(close), "near_miss_ids": [scenarios.ids[i] for i in close]}  # fmt: skip
 
 
 def unsafe_line(validation: dict[str, Any]) -> str:
@@ -106,7 +122,7 @@ def unsafe_line(validation: dict[str, Any]) -> str:
 
 
 class SafetyPhase:
-    """CMA-ES on the hard part of the tuning suites until they are collision-free (module docstring).
+    """CMA-ES on the hard part of the tuning suites until they are safe (module docstring).
 
     Args:
         controller: the kept controller, tuned in place.
@@ -114,7 +130,8 @@ class SafetyPhase:
         scenarios: the tuning suites (float64 on the CPU is what the tuner uses).
         robot: the robot and the law.
         seed: the run's seed (CMA-ES and the working set's sample).
-        margin: clearance (units) under which a tuning scenario counts as hard.
+        margin: clearance (units) under which a tuning scenario counts as hard (the clearance target; the
+            safety margin, ``settings.margin``, under which it is unsafe, is smaller).
         parametrisation: θ ↔ controller; default :func:`parametrisation_for`.
     """
 
@@ -144,8 +161,19 @@ class SafetyPhase:
             self._last_drive = (key, (result.outcome[0], result.min_clearance[0]))
         return self._last_drive[1]
 
+    def _counts(self, theta: torch.Tensor, margin: float) -> tuple[int, int, int, list[int]]:
+        """``(collisions, near misses, unsafe runs, working set)`` of θ on the whole tuning suites: near misses
+        under the safety margin, unsafe = collisions and passes under ``margin`` (the stage's)."""
+        outcome, clearance = self._drive_all(theta)
+        collided = outcome == Outcome.COLLISION
+        collisions = int(collided.sum())
+        near = int((~collided & (clearance < self.settings.margin)).sum())
+        unsafe = int((collided | (clearance < margin)).sum())
+        return collisions, near, unsafe, self._working_set(outcome, clearance)
+
     def _working_set(self, outcome: torch.Tensor, clearance: torch.Tensor) -> list[int]:
-        """Every collision, the ``settings.sample`` closest passes under the margin, and as many of the rest."""
+        """Every collision, the ``settings.sample`` closest passes under the clearance target (near misses
+        first: they are the closest), and as many of the rest."""
         collided = outcome == Outcome.COLLISION
         close = torch.nonzero(~collided & (clearance < self.margin)).flatten()
         close = close[torch.argsort(clearance[close])[: self.settings.sample]]
@@ -156,13 +184,34 @@ class SafetyPhase:
         sample = easy[torch.randperm(len(easy), generator=g)[: self.settings.sample]]
         return sorted(torch.nonzero(hard).flatten().tolist() + sample.tolist())
 
-    def _tuner(self, working: list[int], start: torch.Tensor, restart: int) -> CMAESTuner:
+    def _tuner(self, working: list[int], start: torch.Tensor, restart: int, margin: float) -> CMAESTuner:
         self.param.load(start)
         s = self.settings
         config = TuneConfig(generations=s.generations, population=16, sigma=s.sigma, seed=self.seed + 7919 * restart,
                             scenarios=0, patience=0, dtype="float32", validation_dtype="float64")  # fmt: skip
         subset = self.scenarios.select(working)
-        return CMAESTuner(self.param, subset, subset, s.cost(), config, self.robot)
+        return CMAESTuner(self.param, subset, subset, s.cost(margin), config, self.robot)
+
+    def _margin(self, st: dict[str, Any]) -> float:
+        """The margin of the phase's stage: 0 (collisions only) first, then the safety margin."""
+        return self.settings.margin if st.get("stage", 0) else 0.0
+
+    def _next_stage(self, st: dict[str, Any], theta: torch.Tensor, unsafe: int, working: list[int]) -> bool:
+        """After the stage's criterion holds on every tuning scenario (``unsafe`` counts them at its margin):
+        the collision-free stage goes on to the margin when there is one and a pass is under it (True: the
+        search restarts from ``theta``); otherwise the phase ends, safe."""
+        st["start"] = theta.clone()
+        if unsafe == 0 and not st.get("stage", 0) and self.settings.margin > 0:
+            outcome, clearance = self._drive_all(theta)
+            if bool((clearance < self.settings.margin).any()):
+                st.update(stage=1, working=sorted(set(self._working_set(outcome, clearance)) | set(st["working"])),
+                          restart=st["restart"] + 1, tuner=None)  # fmt: skip
+                log.info("safety tuning: the tuning suites are collision-free; on to the margin of %g units",
+                         self.settings.margin)  # fmt: skip
+                return True
+            st["stage"] = 1  # no pass under the margin either
+        st.update(tuner=None, stopped=f"the tuning suites are safe ({self._safe_text(st)})")
+        return False
 
     def run(
         self, saved: dict[str, Any] | None, save: Callable[[dict[str, Any]], None], budget_runs: int | None = None
@@ -172,28 +221,33 @@ class SafetyPhase:
         ``budget_runs`` bounds the simulated scenario runs (one robot driving one scenario to its end) the
         phase may spend besides ``settings.generations``: a full look at the tuning suites costs S, a
         generation (P + 2) x the working set. Returns a summary: ``generations`` spent, ``restarts``,
-        ``working_set`` size, ``runs`` spent, ``tuning_collisions_before`` / ``_after`` (on the whole tuning
-        suites) and ``stopped`` (why)."""
+        ``working_set`` size, ``runs`` spent, ``tuning_collisions_before`` / ``_after`` and
+        ``tuning_near_misses_before`` / ``_after`` (on the whole tuning suites), and ``stopped`` (why)."""
         budget = budget_runs if budget_runs is not None else float("inf")
         n_all = len(self.scenarios)
         st = dict(saved) if saved is not None else {}
         if not st:
             start = self.param.project(self.param.initial().reshape(1, -1))[0]
             st = {"start": start, "working": [], "restart": 0, "spent": 0, "runs": 0, "tuner": None, "before": None,
-                  "after": None, "stopped": ""}  # fmt: skip
+                  "after": None, "near_before": None, "near_after": None, "stage": 0, "stopped": ""}  # fmt: skip
             if budget < 2 * n_all:
                 st["stopped"] = (f"the budget ({budget} scenario runs) does not cover two looks at the {n_all} "
                                  "tuning scenarios")  # fmt: skip
             else:
-                outcome, clearance = self._drive_all(start)
-                before = int((outcome == Outcome.COLLISION).sum())
-                st.update(before=before, working=self._working_set(outcome, clearance), runs=n_all)
-                st["after"] = st["before"]
-                if st["before"] == 0:
-                    st["stopped"] = "the tuning suites are collision-free already"
+                before, near, _, working = self._counts(start, 0.0)
+                st.update(before=before, after=before, near_before=near, near_after=near, working=working, runs=n_all)
+                if before == 0:
+                    self._next_stage(st, start, 0, working)
         while not st["stopped"]:
-            tuner = self._tuner(st["working"], st["start"], st["restart"])
+            margin = self._margin(st)
+            tuner = self._tuner(st["working"], st["start"], st["restart"], margin)
             per_generation = (tuner.config.population + 2) * len(st["working"])
+            if st["tuner"] is None and st["runs"] + len(st["working"]) + per_generation + n_all > budget:
+                # a new search could not score its start, run a generation and take a last look
+                collisions, near, _, _ = self._counts(st["start"], 0.0)
+                st.update(after=collisions, near_after=near, runs=st["runs"] + n_all,
+                          stopped=f"the budget of {budget} scenario runs is spent")  # fmt: skip
+                break
             if st["tuner"] is not None:
                 tuner.load_state_dict(st["tuner"])
             else:
@@ -213,15 +267,17 @@ class SafetyPhase:
                 log.info("safety tuning generation %d: working set of %d, best cost %.4f, collisions %.1f%%, %d of "
                          "%s scenario runs spent", st["spent"] + ts.generation, len(st["working"]), ts.best_cost,
                          100 * ts.best_validation["collision_rate"], st["runs"], budget)  # fmt: skip
-                if ts.best_generation == ts.generation and ts.best_validation["collision_rate"] == 0:
-                    outcome, clearance = self._drive_all(ts.best_theta)
+                best = ts.best_validation
+                if (ts.best_generation == ts.generation and best["collision_rate"] == 0
+                        and best["min_clearance"] >= margin):  # fmt: skip
+                    collisions, near, unsafe, working = self._counts(ts.best_theta, margin)
                     st["runs"] += n_all
-                    if int((outcome == Outcome.COLLISION).sum()) == 0:
-                        st.update(spent=st["spent"] + ts.generation, start=ts.best_theta.clone(), tuner=None,
-                                  after=0, stopped="the tuning suites are collision-free")  # fmt: skip
+                    if unsafe == 0:
+                        st.update(spent=st["spent"] + ts.generation, after=collisions, near_after=near)
+                        restart = self._next_stage(st, ts.best_theta, unsafe, working)
                         break
-                    # collisions elsewhere: they join the working set and the search restarts from here
-                    new = set(self._working_set(outcome, clearance)) | set(st["working"])
+                    # unsafe elsewhere: those scenarios join the working set and the search restarts from here
+                    new = set(working) | set(st["working"])
                     st.update(working=sorted(new), start=ts.best_theta.clone(), restart=st["restart"] + 1,
                               spent=st["spent"] + ts.generation, tuner=None)  # fmt: skip
                     restart = True
@@ -235,10 +291,16 @@ class SafetyPhase:
         return {"generations": st["spent"], "restarts": st["restart"], "working_set": len(st["working"]),
                 "runs": st["runs"], "budget_runs": budget if budget_runs is not None else None,
                 "tuning_collisions_before": st["before"], "tuning_collisions_after": st["after"],
+                "tuning_near_misses_before": st.get("near_before"), "tuning_near_misses_after": st.get("near_after"),
+                "safety_margin": self.settings.margin, "margin_stage": bool(st.get("stage", 0)),
                 "tuning_scenarios": n_all, "stopped": st["stopped"]}  # fmt: skip
+
+    def _safe_text(self, st: dict[str, Any]) -> str:
+        m = self._margin(st)
+        return f"collision-free, no pass closer than {m:g}" if m > 0 else "collision-free"
 
     def _finish(self, st: dict[str, Any], tuner: CMAESTuner, why: str) -> None:
         best = tuner.state.best_theta.clone()
-        outcome, _ = self._drive_all(best)
+        collisions, near, _, _ = self._counts(best, 0.0)
         st.update(spent=st["spent"] + tuner.state.generation, start=best, tuner=None, stopped=why,
-                  runs=st["runs"] + len(self.scenarios), after=int((outcome == Outcome.COLLISION).sum()))  # fmt: skip
+                  runs=st["runs"] + len(self.scenarios), after=collisions, near_after=near)  # fmt: skip
