@@ -132,7 +132,7 @@ def test_the_margin_stage_follows_a_collision_free_tuning_suite():
         results[margin] = (summary, bool(torch.equal(layer.flat_parameters(), before)))
     plain, strict = results[0.0][0], results[1000.0][0]
     assert plain["tuning_collisions_before"] == 0 and plain["generations"] == 0 and results[0.0][1]
-    assert plain["stopped"] == "the tuning suites are safe (collision-free)" and not plain["margin_stage"]
+    assert plain["stopped"] == "the safety suites are safe (collision-free)" and not plain["margin_stage"]
     assert strict["margin_stage"] and strict["generations"] == 3 and "3 generations" in strict["stopped"]
     assert strict["tuning_near_misses_before"] == 2 and strict["tuning_collisions_after"] == 0
 

@@ -86,7 +86,7 @@ class ControllerConfig:
                                   applies=_constrained, applies_text="--terms shared --constraints")  # fmt: skip
     final_min_crossing: float = setting(0.0, "after the rounds (and --tune) the kept controller is projected onto "
                                         "this crossing floor on every input, and the safety phase repairs what "
-                                        "that costs on the tuning suites (0: off; 0.25 raised theta_obs coverage "
+                                        "that costs on the safety suites (0: off; 0.25 raised theta_obs coverage "
                                         "0.23 -> 0.34 for 1 validation collision in 900, docs/safety.md)", "1",
                                         minimum=0, exclusive_maximum=1, applies=_constrained,
                                         applies_text="--terms shared --constraints")  # fmt: skip

@@ -140,7 +140,7 @@ class ClosedLoopPhases:
 
     def _safety(self) -> None:
         """No silent unsafe controller: if the kept controller collides on validation or passes closer than the
-        safety margin, tune it on the tuning suites (:mod:`neurofuzzy.learn.safety_phase`), then drive validation
+        safety margin, tune it on the safety suites (:mod:`neurofuzzy.learn.safety_phase`), then drive validation
         again."""
         st, cfg = self.state, self.cfg
         self.layer.load_state_dict(st.best_parameters)

@@ -1,4 +1,4 @@
-"""No silent unsafe controller: closed-loop safety tuning of a run's kept controller, on the tuning suites.
+"""No silent unsafe controller: closed-loop safety tuning of a run's kept controller, on the safety suites.
 
 After the aggregation rounds (and ``--tune cmaes``) the run drives its kept controller through the validation
 suites. If it collides in any of them, or passes closer than the safety margin (``--safety-margin``, units) to an
@@ -9,8 +9,8 @@ training suite, 2,100 scenarios), never on
 validation, which stays the check it reports. Within the phase a pass closer than the safety margin is *unsafe*
 and counts as a collision (in the cost's collision rate, the working set and the stop): a controller tuned only
 until its training scenarios were collision-free still grazed validation scenarios it had not seen, by a few
-hundredths of a unit (docs/safety.md), so the phase asks the tuning suites for a margin that leaves room for what
-it has not seen. The search works on a *working set*: every tuning scenario the controller is unsafe in or passes
+hundredths of a unit (docs/safety.md), so the phase asks the safety suites for a margin that leaves room for what
+it has not seen. The search works on a *working set*: every safety scenario the controller is unsafe in or passes
 closer than the clearance target, plus a seeded sample of the others (so a fix of the hard cases is not paid for
 elsewhere); the best candidate on the working set is kept. Whenever it is safe there, it drives the whole tuning
 suites: safe there ends the phase, else the new unsafe scenarios join the working set and the search restarts
@@ -67,11 +67,11 @@ class SafetySettings:
     sigma: float = setting(0.03, "its initial CMA-ES step size (theta units)", "1", exclusive_minimum=0,
                            flag="--safety-sigma", applies=_enabled, applies_text="--safety-tuning")  # fmt: skip
     sample: int = setting(50, "working set beside the collisions: this many closest passes under the clearance "
-                          "target and this many other tuning scenarios",
+                          "target and this many other safety scenarios",
                           "scenarios", minimum=0, flag="--safety-sample", applies=_enabled,
                           applies_text="--safety-tuning")  # fmt: skip
     margin: float = setting(0.5, "a pass closer than this to an obstacle is unsafe: on validation it starts the "
-                            "safety tuning as a collision does; once the tuning suites are collision-free the tuning "
+                            "safety tuning as a collision does; once the safety suites are collision-free the tuning "
                             "goes on, within its budget, until no pass there is closer (0: collisions only)",
                             "units", minimum=0, flag="--safety-margin", legacy=0.0, applies=_enabled,
                             applies_text="--safety-tuning")  # fmt: skip
@@ -128,15 +128,15 @@ def unsafe_line(validation: dict[str, Any]) -> str:
 
 
 class SafetyPhase:
-    """CMA-ES on the hard part of the tuning suites until they are safe (module docstring).
+    """CMA-ES on the hard part of the safety suites until they are safe (module docstring).
 
     Args:
         controller: the kept controller, tuned in place.
         settings: the run's :class:`SafetySettings`.
-        scenarios: the tuning suites (float64 on the CPU is what the tuner uses).
+        scenarios: the safety suites (float64 on the CPU is what the tuner uses).
         robot: the robot and the law.
         seed: the run's seed (CMA-ES and the working set's sample).
-        margin: clearance (units) under which a tuning scenario counts as hard (the clearance target; the
+        margin: clearance (units) under which a safety scenario counts as hard (the clearance target; the
             safety margin, ``settings.margin``, under which it is unsafe, is smaller).
         parametrisation: θ ↔ controller; default :func:`parametrisation_for`.
     """
@@ -157,7 +157,7 @@ class SafetyPhase:
         self._last_drive: tuple[tuple[str, bytes], tuple[torch.Tensor, torch.Tensor]] | None = None
 
     def _drive_all(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Outcome and smallest clearance ``(S,)`` of one θ ``(D,)`` on every tuning scenario (float64). The drive
+        """Outcome and smallest clearance ``(S,)`` of one θ ``(D,)`` on every safety scenario (float64). The drive
         is deterministic: a θ driven before (the best candidate found collision-free and then kept at the end) is
         not driven again; the budget counts it all the same, so the result does not depend on this."""
         key = (str(theta.dtype), theta.detach().to("cpu").contiguous().numpy().tobytes())
@@ -168,7 +168,7 @@ class SafetyPhase:
         return self._last_drive[1]
 
     def _counts(self, theta: torch.Tensor, margin: float) -> tuple[int, int, int, list[int]]:
-        """``(collisions, near misses, unsafe runs, working set)`` of θ on the whole tuning suites: near misses
+        """``(collisions, near misses, unsafe runs, working set)`` of θ on the whole safety suites: near misses
         under the safety margin, unsafe = collisions and passes under ``margin`` (the stage's)."""
         outcome, clearance = self._drive_all(theta)
         collided = outcome == Outcome.COLLISION
@@ -203,7 +203,7 @@ class SafetyPhase:
         return self.settings.margin if st.get("stage", 0) else 0.0
 
     def _next_stage(self, st: dict[str, Any], theta: torch.Tensor, unsafe: int, working: list[int]) -> bool:
-        """After the stage's criterion holds on every tuning scenario (``unsafe`` counts them at its margin):
+        """After the stage's criterion holds on every safety scenario (``unsafe`` counts them at its margin):
         the collision-free stage goes on to the margin when there is one and a pass is under it (True: the
         search restarts from ``theta``); otherwise the phase ends, safe."""
         st["start"] = theta.clone()
@@ -212,11 +212,11 @@ class SafetyPhase:
             if bool((clearance < self.settings.margin).any()):
                 st.update(stage=1, working=sorted(set(self._working_set(outcome, clearance)) | set(st["working"])),
                           restart=st["restart"] + 1, tuner=None)  # fmt: skip
-                log.info("safety tuning: the tuning suites are collision-free; on to the margin of %g units",
+                log.info("safety tuning: the safety suites are collision-free; on to the margin of %g units",
                          self.settings.margin)  # fmt: skip
                 return True
             st["stage"] = 1  # no pass under the margin either
-        st.update(tuner=None, stopped=f"the tuning suites are safe ({self._safe_text(st)})")
+        st.update(tuner=None, stopped=f"the safety suites are safe ({self._safe_text(st)})")
         return False
 
     def run(
@@ -225,10 +225,10 @@ class SafetyPhase:
         """Tune (or go on from ``saved``); the best candidate is loaded into the controller.
 
         ``budget_runs`` bounds the simulated scenario runs (one robot driving one scenario to its end) the
-        phase may spend besides ``settings.generations``: a full look at the tuning suites costs S, a
+        phase may spend besides ``settings.generations``: a full look at the safety suites costs S, a
         generation (P + 2) x the working set. Returns a summary: ``generations`` spent, ``restarts``,
         ``working_set`` size, ``runs`` spent, ``tuning_collisions_before`` / ``_after`` and
-        ``tuning_near_misses_before`` / ``_after`` (on the whole tuning suites), and ``stopped`` (why)."""
+        ``tuning_near_misses_before`` / ``_after`` (on the whole safety suites), and ``stopped`` (why)."""
         budget = budget_runs if budget_runs is not None else float("inf")
         n_all = len(self.scenarios)
         st = dict(saved) if saved is not None else {}
@@ -238,7 +238,7 @@ class SafetyPhase:
                   "after": None, "near_before": None, "near_after": None, "stage": 0, "stopped": ""}  # fmt: skip
             if budget < 2 * n_all:
                 st["stopped"] = (f"the budget ({budget} scenario runs) does not cover two looks at the {n_all} "
-                                 "tuning scenarios")  # fmt: skip
+                                 "safety scenarios")  # fmt: skip
             else:
                 before, near, _, working = self._counts(start, 0.0)
                 st.update(before=before, after=before, near_before=near, near_after=near, working=working, runs=n_all)
