@@ -20,7 +20,7 @@ Cases (float64 unless named; goals pushed 10^4 times away so every robot runs ev
 ``clutter``    R = 100 scenarios of the cluttered generator (2-6 discs), 400 steps
 ``r10k32``     R = 10,000, one disc, float32, 200 steps
 ``r10k``       R = 10,000, one disc, 200 steps
-``r10k8``      R = 10,000, K = 8 discs (``bench_simulator.with_more_obstacles``), 200 steps
+``r10k8``      R = 10,000, K = 8 discs (each tree's ``bench_simulator.with_more_obstacles``), 200 steps
 ``suite``      a full closed-loop evaluation (``evaluate_controller``) of 1,000 scenarios (seed 1000)
 =============  ==========================================================================================
 """
@@ -43,24 +43,6 @@ CASES = ("r1", "r100", "clutter", "r10k32", "r10k", "r10k8", "suite")
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _with_more_obstacles(s, k: int, seed: int = 0):  # noqa: ANN001, ANN202 - both trees' Scenarios
-    """k - 1 more discs per scenario, as ``bench_simulator.with_more_obstacles`` (copied: the worker of the old
-    tree must not import this tree's bench)."""
-    import torch
-
-    g = torch.Generator().manual_seed(seed)
-    n = len(s)
-    extra = torch.empty(n, k - 1, 3, dtype=s.start_x.dtype)
-    for j in range(k - 1):
-        ang = torch.rand(n, generator=g, dtype=s.start_x.dtype) * 2 * math.pi
-        dist = 20.0 + 40.0 * torch.rand(n, generator=g, dtype=s.start_x.dtype)
-        extra[:, j, 0] = s.start_x + dist * torch.cos(ang)
-        extra[:, j, 1] = s.start_y + dist * torch.sin(ang)
-        extra[:, j, 2] = 2.0 + 4.0 * torch.rand(n, generator=g, dtype=s.start_x.dtype)
-    s.extra_obstacles = extra
-    return s
-
-
 def _build(case: str):  # noqa: ANN202 - a zero-argument callable running the case, and its check value
     import torch
 
@@ -78,7 +60,12 @@ def _build(case: str):  # noqa: ANN202 - a zero-argument callable running the ca
     steps = 400 if r <= 100 else 200
     s = generate_cluttered(r, seed=r) if case == "clutter" else generate_scenarios(r, seed=r)
     if case == "r10k8":
-        s = _with_more_obstacles(s, 8)
+        # each tree's own bench_simulator (the worker's cwd is its tree): the same function in both trees, and it
+        # imports that tree's neurofuzzy
+        sys.path.insert(0, str(Path.cwd() / "bench"))
+        from bench_simulator import with_more_obstacles
+
+        s = with_more_obstacles(s, 8)
     s = s.to(dtype=dtype)
     s.goal_x, s.goal_y = s.goal_x * 1e4, s.goal_y * 1e4
     cfg = replace(RobotConfig(), max_steps=steps)

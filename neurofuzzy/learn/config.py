@@ -161,7 +161,7 @@ class RunConfig:
                            "depends on it", minimum=0, on_resume="apply")  # fmt: skip
     tensorboard: bool = setting(True, "write TensorBoard event files into OUT/tensorboard", on_resume="apply")
     rooms: bool = setting(False, "also the shipped rooms-and-corridors suites (walls, polygons; docs/planning.md): "
-                          "rooms-train in aggregation and tuning, rooms-validation in validation",
+                          "rooms-train in aggregation, tuning and safety, rooms-validation in validation",
                           flag="--rooms")  # fmt: skip
     controller: ControllerConfig = section(ControllerConfig, "the controller trained")
     data: DataConfig = section(DataConfig, "the demonstrations")

@@ -176,7 +176,7 @@ class ClosedLoopPhases:
             after = validation_collisions(self.layer, val, cfg.robot, self.validation_result(), margin)
             st.validation.update(after, safety_tuning=summary)
             log.info(
-                "safety tuning (%s; %d generations, tuning-suite collisions %d -> %d, near misses %d -> %d): "
+                "safety tuning (%s; %d generations, safety-suite collisions %d -> %d, near misses %d -> %d): "
                 "validation success %.1f%%, collisions %d of %d, near misses %d, SPL %.3f", summary["stopped"],
                 summary["generations"], summary["tuning_collisions_before"], summary["tuning_collisions_after"],
                 summary["tuning_near_misses_before"], summary["tuning_near_misses_after"],

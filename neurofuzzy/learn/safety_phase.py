@@ -202,12 +202,12 @@ class SafetyPhase:
         """The margin of the phase's stage: 0 (collisions only) first, then the safety margin."""
         return self.settings.margin if st.get("stage", 0) else 0.0
 
-    def _next_stage(self, st: dict[str, Any], theta: torch.Tensor, unsafe: int, working: list[int]) -> bool:
-        """After the stage's criterion holds on every safety scenario (``unsafe`` counts them at its margin):
-        the collision-free stage goes on to the margin when there is one and a pass is under it (True: the
-        search restarts from ``theta``); otherwise the phase ends, safe."""
+    def _next_stage(self, st: dict[str, Any], theta: torch.Tensor) -> bool:
+        """After the stage's criterion holds on every safety scenario at ``theta``: the collision-free stage goes
+        on to the margin when there is one and a pass is under it (True: the search restarts from ``theta``);
+        otherwise the phase ends, safe."""
         st["start"] = theta.clone()
-        if unsafe == 0 and not st.get("stage", 0) and self.settings.margin > 0:
+        if not st.get("stage", 0) and self.settings.margin > 0:
             outcome, clearance = self._drive_all(theta)
             if bool((clearance < self.settings.margin).any()):
                 st.update(stage=1, working=sorted(set(self._working_set(outcome, clearance)) | set(st["working"])),
@@ -243,16 +243,14 @@ class SafetyPhase:
                 before, near, _, working = self._counts(start, 0.0)
                 st.update(before=before, after=before, near_before=near, near_after=near, working=working, runs=n_all)
                 if before == 0:
-                    self._next_stage(st, start, 0, working)
+                    self._next_stage(st, start)
         while not st["stopped"]:
             margin = self._margin(st)
             tuner = self._tuner(st["working"], st["start"], st["restart"], margin)
             per_generation = (tuner.config.population + 2) * len(st["working"])
             if st["tuner"] is None and st["runs"] + len(st["working"]) + per_generation + n_all > budget:
                 # a new search could not score its start, run a generation and take a last look
-                collisions, near, _, _ = self._counts(st["start"], 0.0)
-                st.update(after=collisions, near_after=near, runs=st["runs"] + n_all,
-                          stopped=f"the budget of {budget} scenario runs is spent")  # fmt: skip
+                self._end(st, st["start"], f"the budget of {budget} scenario runs is spent")
                 break
             if st["tuner"] is not None:
                 tuner.load_state_dict(st["tuner"])
@@ -280,7 +278,7 @@ class SafetyPhase:
                     st["runs"] += n_all
                     if unsafe == 0:
                         st.update(spent=st["spent"] + ts.generation, after=collisions, near_after=near)
-                        restart = self._next_stage(st, ts.best_theta, unsafe, working)
+                        restart = self._next_stage(st, ts.best_theta)
                         break
                     # unsafe elsewhere: those scenarios join the working set and the search restarts from here
                     new = set(working) | set(st["working"])
@@ -306,7 +304,12 @@ class SafetyPhase:
         return f"collision-free, no pass closer than {m:g}" if m > 0 else "collision-free"
 
     def _finish(self, st: dict[str, Any], tuner: CMAESTuner, why: str) -> None:
-        best = tuner.state.best_theta.clone()
-        collisions, near, _, _ = self._counts(best, 0.0)
-        st.update(spent=st["spent"] + tuner.state.generation, start=best, tuner=None, stopped=why,
-                  runs=st["runs"] + len(self.scenarios), after=collisions, near_after=near)  # fmt: skip
+        """End the phase inside a search: its generations are spent, its best candidate is the controller."""
+        st["spent"] += tuner.state.generation
+        self._end(st, tuner.state.best_theta, why)
+
+    def _end(self, st: dict[str, Any], theta: torch.Tensor, why: str) -> None:
+        """End the phase at ``theta`` for the reason ``why``, after a last look at the whole safety suites."""
+        collisions, near, _, _ = self._counts(theta, 0.0)
+        st.update(start=theta.clone(), tuner=None, stopped=why, runs=st["runs"] + len(self.scenarios),
+                  after=collisions, near_after=near)  # fmt: skip

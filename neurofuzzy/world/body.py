@@ -57,9 +57,10 @@ def body_distance(px: torch.Tensor, py: torch.Tensor, box: BodyBox) -> torch.Ten
     return box_signed_distance(px - box.cx, py - box.cy, box.hx, box.hy) - box.radius
 
 
-def _to_body(px: torch.Tensor, py: torch.Tensor, x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor,
-             cx: float) -> tuple[torch.Tensor, torch.Tensor]:  # fmt: skip
-    """World points ``(R, K)`` in the box-centred body frame of poses ``(R,)``."""
+def to_box_frame(px: torch.Tensor, py: torch.Tensor, x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor,
+                 cx: float) -> tuple[torch.Tensor, torch.Tensor]:  # fmt: skip
+    """World points ``(R, K)`` in the frame of poses ``(R,)`` (x ahead, y left) moved ``cx`` ahead: the
+    box-centred body frame (``cx = 0``: the reference point's frame)."""
     c, s = torch.cos(theta).unsqueeze(-1), torch.sin(theta).unsqueeze(-1)
     dx, dy = px - x.unsqueeze(-1), py - y.unsqueeze(-1)
     return c * dx + s * dy - cx, -s * dx + c * dy
@@ -98,22 +99,10 @@ def _unit_normal(ex: torch.Tensor, ey: torch.Tensor) -> tuple[torch.Tensor, torc
     return -ey / safe, ex / safe  # zero vector for a degenerate edge: never separates
 
 
-def _segment_box_distance(ax, ay, bx, by, hx: float, hy: float) -> torch.Tensor:  # noqa: ANN001 - (R, K) each
-    """Signed distance between box-frame segments and the box: the gap, or minus the penetration depth."""
-    one, zero = torch.ones_like(ax), torch.zeros_like(ax)
-    meet, depth = _sat_overlap([ax, bx], [ay, by], hx, hy, [(one, zero), (zero, one), _unit_normal(bx - ax, by - ay)])
-    gap = torch.minimum(box_signed_distance(ax, ay, hx, hy), box_signed_distance(bx, by, hx, hy))
-    seg = torch.stack([ax, ay, bx, by], dim=-1)  # (R, K, 4)
-    for corner in _corners(hx, hy, ax)[:, :2]:
-        cx, cy = corner[0].expand_as(ax), corner[1].expand_as(ax)
-        gap = torch.minimum(gap, segment_closest(seg.unsqueeze(-2), cx, cy)[0].squeeze(-1))
-    return torch.where(meet, -depth, gap)
-
-
-def segment_box_nearest(ax, ay, bx, by, hx: float, hy: float):  # noqa: ANN001, ANN201 - (R, K) each
-    """:func:`_segment_box_distance` and the segment's point where it is reached, ``(dist, qx, qy)`` each
-    ``(R, K)`` (box frame): an end of the segment, or a box corner's nearest point on it (where the segment meets
-    the box, the candidate of least gap: any point of contact serves)."""
+def _segment_box_candidates(ax, ay, bx, by, hx: float, hy: float):  # noqa: ANN001, ANN202 - (R, K) each
+    """Box-frame segments against the box: ``(meet, depth, gaps, qxs, qys)`` — whether they overlap and by how
+    much (:func:`_sat_overlap`), and the six candidates of the gap with the segment's point of each (lists of
+    ``(R, K)``): its two ends against the box, then each box corner against the segment."""
     one, zero = torch.ones_like(ax), torch.zeros_like(ax)
     meet, depth = _sat_overlap([ax, bx], [ay, by], hx, hy, [(one, zero), (zero, one), _unit_normal(bx - ax, by - ay)])
     gaps, qxs, qys = [box_signed_distance(ax, ay, hx, hy), box_signed_distance(bx, by, hx, hy)], [ax, bx], [ay, by]
@@ -123,6 +112,23 @@ def segment_box_nearest(ax, ay, bx, by, hx: float, hy: float):  # noqa: ANN001, 
         gaps.append(d.squeeze(-1))
         qxs.append(qx.squeeze(-1))
         qys.append(qy.squeeze(-1))
+    return meet, depth, gaps, qxs, qys
+
+
+def _segment_box_distance(ax, ay, bx, by, hx: float, hy: float) -> torch.Tensor:  # noqa: ANN001 - (R, K) each
+    """Signed distance between box-frame segments and the box: the gap, or minus the penetration depth."""
+    meet, depth, gaps, _, _ = _segment_box_candidates(ax, ay, bx, by, hx, hy)
+    gap = gaps[0]
+    for g in gaps[1:]:
+        gap = torch.minimum(gap, g)
+    return torch.where(meet, -depth, gap)
+
+
+def segment_box_nearest(ax, ay, bx, by, hx: float, hy: float):  # noqa: ANN001, ANN201 - (R, K) each
+    """:func:`_segment_box_distance` and the segment's point where it is reached, ``(dist, qx, qy)`` each
+    ``(R, K)`` (box frame): an end of the segment, or a box corner's nearest point on it (where the segment meets
+    the box, the candidate of least gap: any point of contact serves)."""
+    meet, depth, gaps, qxs, qys = _segment_box_candidates(ax, ay, bx, by, hx, hy)
     gap, k = torch.stack(gaps).min(0, keepdim=True)
     qx, qy = torch.stack(qxs).gather(0, k)[0], torch.stack(qys).gather(0, k)[0]
     # Meeting the box: the middle of the segment's piece inside it (Liang-Barsky clipping), a point in contact.
@@ -146,13 +152,13 @@ def body_clearance(world: Obstacles, x: torch.Tensor, y: torch.Tensor, theta: to
     best = torch.full_like(x, torch.inf)
     if world.discs.shape[-2]:
         d = world.discs
-        px, py = _to_body(d[..., 0], d[..., 1], x, y, theta, cx)
+        px, py = to_box_frame(d[..., 0], d[..., 1], x, y, theta, cx)
         dist = torch.where(world.disc_mask, box_signed_distance(px, py, hx, hy) - d[..., 2], torch.inf)
         best = torch.minimum(best, dist.min(-1).values)
     if world.has_segments:
         s = world.segments
-        ax, ay = _to_body(s[..., 0], s[..., 1], x, y, theta, cx)
-        bx, by = _to_body(s[..., 2], s[..., 3], x, y, theta, cx)
+        ax, ay = to_box_frame(s[..., 0], s[..., 1], x, y, theta, cx)
+        bx, by = to_box_frame(s[..., 2], s[..., 3], x, y, theta, cx)
         dist = torch.where(world.segment_mask, _segment_box_distance(ax, ay, bx, by, hx, hy), torch.inf)
         seg = dist.min(-1).values
         seg = torch.where(inside_polygon(world, x, y), -seg.abs(), seg)
@@ -173,13 +179,13 @@ def swept_body_hits(world: Obstacles, before: tuple[torch.Tensor, torch.Tensor],
     hit = torch.zeros(x.shape, dtype=torch.bool, device=x.device)
     if world.discs.shape[-2]:
         d = world.discs
-        px, py = _to_body(d[..., 0], d[..., 1], x, y, theta, cx)
+        px, py = to_box_frame(d[..., 0], d[..., 1], x, y, theta, cx)
         dist = _segment_box_distance(px + dx, py + dy, px, py, hx, hy)
         hit |= (world.disc_mask & (dist < d[..., 2])).any(-1)
     if world.has_segments:
         g = world.segments
-        ax, ay = _to_body(g[..., 0], g[..., 1], x, y, theta, cx)
-        bx, by = _to_body(g[..., 2], g[..., 3], x, y, theta, cx)
+        ax, ay = to_box_frame(g[..., 0], g[..., 1], x, y, theta, cx)
+        bx, by = to_box_frame(g[..., 2], g[..., 3], x, y, theta, cx)
         one, zero = torch.ones_like(ax), torch.zeros_like(ax)
         axes = [
             (one, zero),

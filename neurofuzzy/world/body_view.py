@@ -28,7 +28,14 @@ from typing import NamedTuple
 
 import torch
 
-from neurofuzzy.world.body import BodyBox, body_box, body_distance, box_signed_distance, segment_box_nearest
+from neurofuzzy.world.body import (
+    BodyBox,
+    body_box,
+    body_distance,
+    box_signed_distance,
+    segment_box_nearest,
+    to_box_frame,
+)
 from neurofuzzy.world.navigation import Perception, RobotConfig, theta_obs_from_bearing, wrap_angle
 from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.rays import disc_hits, segment_hits
@@ -45,13 +52,6 @@ class BodyNearest(NamedTuple):
     any_bearing: torch.Tensor
 
 
-def _local(px: torch.Tensor, py: torch.Tensor, x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor):  # noqa: ANN202
-    """World points ``(R, K)`` in the reference point's frame of poses ``(R,)``."""
-    c, s = torch.cos(theta).unsqueeze(-1), torch.sin(theta).unsqueeze(-1)
-    dx, dy = px - x.unsqueeze(-1), py - y.unsqueeze(-1)
-    return c * dx + s * dy, -s * dx + c * dy
-
-
 def _nearest_points(world: Obstacles, x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor,
                     box: BodyBox) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:  # fmt: skip
     """Every primitive's point nearest to the body: ``(signed distance, qx, qy)`` each ``(R, K)``, the point in the
@@ -59,8 +59,8 @@ def _nearest_points(world: Obstacles, x: torch.Tensor, y: torch.Tensor, theta: t
     dist, qx, qy = [], [], []
     if world.discs.shape[-2]:
         d = world.discs
-        u, v = _local(d[..., 0], d[..., 1], x, y, theta)
-        u, v = u - box.cx, v - box.cy  # box frame
+        u, v = to_box_frame(d[..., 0], d[..., 1], x, y, theta, box.cx)
+        v = v - box.cy  # box frame
         gx, gy = u - u.clamp(-box.hx, box.hx), v - v.clamp(-box.hy, box.hy)  # box's nearest point -> centre
         n = torch.hypot(gx, gy)
         safe = torch.where(n > 0, n, torch.ones_like(n))
@@ -70,9 +70,9 @@ def _nearest_points(world: Obstacles, x: torch.Tensor, y: torch.Tensor, theta: t
         qy.append(v - r * gy / safe + box.cy)
     if world.has_segments:
         s = world.segments
-        ax, ay = _local(s[..., 0], s[..., 1], x, y, theta)
-        bx, by = _local(s[..., 2], s[..., 3], x, y, theta)
-        g, px, py = segment_box_nearest(ax - box.cx, ay - box.cy, bx - box.cx, by - box.cy, box.hx, box.hy)
+        ax, ay = to_box_frame(s[..., 0], s[..., 1], x, y, theta, box.cx)
+        bx, by = to_box_frame(s[..., 2], s[..., 3], x, y, theta, box.cx)
+        g, px, py = segment_box_nearest(ax, ay - box.cy, bx, by - box.cy, box.hx, box.hy)
         dist.append(g - box.radius)
         qx.append(px + box.cx)
         qy.append(py + box.cy)
@@ -90,7 +90,7 @@ def nearest_to_body(world: Obstacles, x: torch.Tensor, y: torch.Tensor, theta: t
         empty = x.new_zeros((x.shape[0], 0))
         return BodyNearest(empty, empty, empty, empty)
     dist, qx, qy = _nearest_points(world, x, y, theta, box)
-    bearing = wrap_angle(torch.atan2(qy, qx) - centre)
+    bearing = any_bearing = wrap_angle(torch.atan2(qy, qx) - centre)
     any_dist = torch.where(mask, dist, torch.inf)
     inside = (bearing.abs() <= half_fov) & (torch.hypot(qx, qy) <= max_range)
     if half_fov < math.pi:
@@ -120,7 +120,7 @@ def nearest_to_body(world: Obstacles, x: torch.Tensor, y: torch.Tensor, theta: t
         bearing = torch.where(inside, bearing, edge_b)
     else:
         dist = torch.where(inside, dist, torch.inf)
-    return BodyNearest(torch.where(mask, dist, torch.inf), bearing, any_dist, wrap_angle(torch.atan2(qy, qx) - centre))
+    return BodyNearest(torch.where(mask, dist, torch.inf), bearing, any_dist, any_bearing)
 
 
 def perceive_from_body(x: torch.Tensor, y: torch.Tensor, theta: torch.Tensor, world: Obstacles, config: RobotConfig,

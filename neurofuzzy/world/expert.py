@@ -57,6 +57,7 @@ from neurofuzzy.world.navigation import (
     RobotConfig,
     _deprecated,
     attraction_angle,
+    deprecated_alias,
     steer,
     theta_rep_for_heading,
     wrap_angle,
@@ -105,25 +106,6 @@ class ScriptedExpert:
     margin: float = DEFAULT_MARGIN
     recovery_gain: float = DEFAULT_RECOVERY_GAIN
 
-    def desired_heading(
-        self,
-        x: torch.Tensor,
-        y: torch.Tensor,
-        goal_x: torch.Tensor,
-        goal_y: torch.Tensor,
-        obstacle_x: torch.Tensor,
-        obstacle_y: torch.Tensor,
-        obstacle_r: torch.Tensor,
-        heading: torch.Tensor | None = None,
-    ) -> torch.Tensor:
-        """Deprecated (the loose one-obstacle form): :meth:`scene_heading` of a one-disc
-        :class:`~neurofuzzy.world.scene.Scene`. theta_des ``(R,)``, rad; all arguments broadcast."""
-        _deprecated(
-            "ScriptedExpert.desired_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r)",
-            "ScriptedExpert.scene_heading(Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(...)))",
-        )
-        return self._one_disc_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r, heading)
-
     def _one_disc_heading(
         self,
         x: torch.Tensor,
@@ -133,7 +115,7 @@ class ScriptedExpert:
         obstacle_x: torch.Tensor,
         obstacle_y: torch.Tensor,
         obstacle_r: torch.Tensor,
-        heading: torch.Tensor | None,
+        heading: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """The one-disc kernel, theta_des ``(R,)``, rad: the heading the expert wants at position ``(x, y)`` (see
         the module table).
@@ -171,6 +153,14 @@ class ScriptedExpert:
         recovery = (to_centre + math.pi) + turn * (math.pi / 2 - beta)
         around = torch.where(outside, towards_tangent, recovery)
         return wrap_angle(torch.where(plan.blocked, around, theta_att))
+
+    desired_heading = deprecated_alias(
+        _one_disc_heading,
+        "ScriptedExpert.desired_heading(x, y, goal_x, goal_y, obstacle_x, obstacle_y, obstacle_r)",
+        "ScriptedExpert.scene_heading(Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(...)))",
+        """Deprecated (the loose one-obstacle form): :meth:`scene_heading` of a one-disc
+        :class:`~neurofuzzy.world.scene.Scene`. theta_des ``(R,)``, rad; all arguments broadcast.""",
+    )
 
     def plan_graph(self, goal_x: torch.Tensor, goal_y: torch.Tensor, obstacles: torch.Tensor,
                    mask: torch.Tensor) -> TangentGraph:  # fmt: skip

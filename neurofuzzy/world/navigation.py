@@ -19,6 +19,7 @@ The sign conversions between the world frame and the fuzzy variables live in :fu
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Callable
@@ -201,26 +202,33 @@ def _perceive_disc(
     return Perception(theta_obs, d_obs, seen)
 
 
-def perceive(
-    x: torch.Tensor,
-    y: torch.Tensor,
-    theta: torch.Tensor,
-    obstacle_x: torch.Tensor,
-    obstacle_y: torch.Tensor,
-    obstacle_r: torch.Tensor,
-    config: RobotConfig,
-) -> Perception:
-    """Deprecated (the loose one-obstacle form): :func:`perceive_scene` of
-    ``Scene(x, y, theta, x, y, Obstacles.disc(obstacle_x, obstacle_y, obstacle_r))``; all ``(R,)``."""
-    _deprecated(
-        "perceive(x, y, theta, obstacle_x, obstacle_y, obstacle_r, config)",
-        "perceive_scene(Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(...)), config)",
-    )
-    return _perceive_disc(x, y, theta, obstacle_x, obstacle_y, obstacle_r, config)
-
-
 def _deprecated(old: str, new: str) -> None:
     warnings.warn(f"{old} is deprecated: use {new} (docs/simulation.md)", DeprecationWarning, stacklevel=3)
+
+
+def deprecated_alias(kernel: Callable, old: str, new: str, doc: str) -> Callable:
+    """``kernel`` under an old public name: the same call (arguments passed through), a DeprecationWarning naming
+    ``old`` and its replacement ``new`` first, ``doc`` as its docstring and its name taken from ``old``
+    (``"perceive(...)"``, ``"ScriptedExpert.desired_heading(...)"``)."""
+
+    @functools.wraps(kernel)
+    def alias(*args: object, **kwargs: object) -> object:
+        _deprecated(old, new)
+        return kernel(*args, **kwargs)
+
+    alias.__doc__ = doc
+    alias.__qualname__ = old.split("(")[0]
+    alias.__name__ = alias.__qualname__.split(".")[-1]
+    return alias
+
+
+perceive = deprecated_alias(
+    _perceive_disc,
+    "perceive(x, y, theta, obstacle_x, obstacle_y, obstacle_r, config)",
+    "perceive_scene(Scene(x, y, theta, goal_x, goal_y, Obstacles.disc(...)), config)",
+    """Deprecated (the loose one-obstacle form): :func:`perceive_scene` of
+    ``Scene(x, y, theta, x, y, Obstacles.disc(obstacle_x, obstacle_y, obstacle_r))``; all ``(R,)``.""",
+)
 
 
 def perceive_obstacles(
