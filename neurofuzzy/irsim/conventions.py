@@ -25,6 +25,11 @@ Each item: what IR-SIM does / what we do / how it is handled here.
 - **Collision.** The body's shapely geometry intersects an obstacle after the step (not swept) / d_obs <
   robot_radius / IR-SIM's flag is the outcome.
 - **Circles.** ``Point.buffer(r)``, a 64-gon inside the circle (at most 0.12 % of r short) / an exact disc / --.
+- **An obstacle's frame.** Its shape (a circle's ``center``, a polygon's or linestring's ``vertices``) is placed
+  by its ``state`` ``[x, y, theta]``, which defaults to **[1, 1, 0]** when absent / world coordinates / every
+  obstacle we write has an explicit ``state`` (``[0, 0, 0]`` for polygons and walls), and
+  :func:`neurofuzzy.irsim.worlds.world_scenario` reads a world without one as IR-SIM does. (Our benchmark worlds
+  had none before 2026-12-17: IR-SIM drew their polygons and walls 1 unit off in x and in y.)
 - **Step order.** Every object moves, then the sensors, then collision and arrival / the same.
 
 Units are ours (units, s, rad; the fuzzy variables in degrees). Nothing here imports IR-SIM: the functions take

@@ -1,13 +1,17 @@
-"""Our scenario suites as IR-SIM world YAML, and IR-SIM worlds of discs as our scenarios.
+"""Our scenario suites as IR-SIM world YAML, and IR-SIM worlds of static obstacles as our scenarios.
 
 A world file holds one scenario: IR-SIM's ``world`` (bounds around everything, ``step_time`` = our dt,
 ``collision_mode: stop``), one ``acker`` robot written by :func:`neurofuzzy.irsim.conventions.robot_yaml` and the
-obstacles (``circle`` for discs; ``polygon`` and ``linestring`` from :mod:`neurofuzzy.irsim.generate`). IR-SIM's
-``custom`` block carries what IR-SIM does not read: the scenario's ``id`` and the car's ``law_offset`` (so the
+obstacles: ``circle`` for a disc, ``polygon`` and ``linestring`` for the polygons and walls of the ``obstacles``
+WKT column. Back, a world's static circles become discs and its polygons, rectangles and linestrings the WKT
+(each placed by its obstacle's ``state``, as IR-SIM places it); moving or randomly drawn obstacles are refused.
+IR-SIM's ``custom`` block carries what IR-SIM does not read: the scenario's ``id`` and the car's ``law_offset`` (so the
 start pose of the law's point comes back exactly).
 
     python -m neurofuzzy.irsim.worlds data/scenarios/test.csv --out worlds/test      # suite -> test/<id>.yaml
-    python -m neurofuzzy.irsim.worlds worlds/test --out test-again.csv               # disc worlds -> suite
+    python -m neurofuzzy.irsim.worlds worlds/test --out test-again.csv               # worlds -> suite
+    python -m neurofuzzy.irsim.generate --kind rooms --n 100 --seed 7 --out worlds/rooms-train
+    python -m neurofuzzy.irsim.worlds worlds/rooms-train --out rooms-train.csv     # train.py can drive these
 """
 
 from __future__ import annotations
@@ -31,6 +35,11 @@ from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig
 from neurofuzzy.world.scenarios import COLUMNS, ScenarioFileError, Scenarios, load_scenarios, save_scenarios
 
 yaml = require("yaml", "irsim", "IR-SIM world files")  # PyYAML, which IR-SIM reads its worlds with
+
+#: The ``state`` of a polygon or wall written in world coordinates.
+WORLD_FRAME = (0.0, 0.0, 0.0)
+#: IR-SIM's ``state`` of an obstacle that gives none (``ObjectFactory.create_object``): it moves the shape by (1, 1).
+IRSIM_DEFAULT_STATE = (1.0, 1.0, 0.0)
 
 #: Free space kept around everything in a world's bounds, units.
 BOUNDS_MARGIN = 10.0
@@ -89,16 +98,47 @@ def circle(x: float, y: float, r: float) -> dict[str, Any]:
 def scenario_worlds(
     scenarios: Scenarios, car: Car = DEFAULT_CAR, config: RobotConfig = DEFAULT_CONFIG
 ) -> list[dict[str, Any]]:
-    """One world dict per scenario (its discs as IR-SIM circles)."""
+    """One world dict per scenario: its discs as IR-SIM circles, its polygons and walls (the ``obstacles`` WKT) as
+    IR-SIM ``polygon`` and ``linestring`` obstacles.
+
+    Raises:
+        ValueError: a polygon with a hole (IR-SIM's polygons have none); the message names the scenario.
+    """
     s = scenarios.to("cpu", torch.float64)
     world = s.obstacles()
     obs, mask = world.discs, world.disc_mask
     worlds = []
     for i, name in enumerate(s.ids):
         discs = [circle(*obs[i, k].tolist()) for k in range(obs.shape[1]) if bool(mask[i, k])]
+        discs += _shape_entries(s.shapes[i] if s.shapes is not None else "", name)
         start = (float(s.start_x[i]), float(s.start_y[i]), float(s.start_theta[i]))
         worlds.append(world_dict(start, (float(s.goal_x[i]), float(s.goal_y[i])), discs, car, config, name))
     return worlds
+
+
+def _shape_entries(text: str, name: str) -> list[dict[str, Any]]:
+    """IR-SIM obstacle entries of one ``obstacles`` WKT cell (a polygon's ring without its closing vertex)."""
+    if not text.strip():
+        return []
+    import shapely
+
+    entries: list[dict[str, Any]] = []
+    stack = [shapely.from_wkt(text)]
+    while stack:
+        g = stack.pop(0)
+        if g.is_empty:
+            continue
+        if hasattr(g, "geoms"):
+            stack = list(g.geoms) + stack
+        elif g.geom_type == "Polygon":
+            if g.interiors:
+                raise ValueError(f"scenario {name}: a polygon with a hole has no IR-SIM shape")
+            vertices = [[float(x), float(y)] for x, y in list(g.exterior.coords)[:-1]]
+            entries.append({"shape": {"name": "polygon", "vertices": vertices}, "state": list(WORLD_FRAME)})
+        else:  # LineString, LinearRing: a wall
+            points = [[float(x), float(y)] for x, y in g.coords]
+            entries.append({"shape": {"name": "linestring", "vertices": points}, "state": list(WORLD_FRAME)})
+    return entries
 
 
 def dump_world(world: dict[str, Any]) -> str:
@@ -142,12 +182,63 @@ def world_paths(paths: Iterable[str | os.PathLike]) -> list[Path]:
     return out
 
 
+def _pose(o: dict[str, Any]) -> tuple[float, float, float]:
+    """An IR-SIM object's ``state`` as (x, y, theta), the frame its shape is given in (IR-SIM's default when absent)."""
+    state = [float(v) for v in (o.get("state") or IRSIM_DEFAULT_STATE)]
+    return (*(state + [0.0, 0.0, 0.0])[:3],)
+
+
+def _placed(points: Sequence[Sequence[float]], pose: tuple[float, float, float]) -> list[tuple[float, float]]:
+    """Points of a shape's frame in the world frame (rotated by the pose's theta, then moved to its x, y)."""
+    x, y, theta = pose
+    c, s = math.cos(theta), math.sin(theta)
+    return [(x + c * float(p[0]) - s * float(p[1]), y + s * float(p[0]) + c * float(p[1])) for p in points]
+
+
+def _static_obstacle(o: dict[str, Any], path: str | os.PathLike, k: int):  # noqa: ANN202 - a disc or a shapely geometry
+    """One static IR-SIM obstacle as ``(x, y, r)`` (a circle) or a shapely ``Polygon`` / ``LineString``.
+
+    IR-SIM places a shape's ``center`` / ``vertices`` (``rectangle``: ``length`` x ``width`` round the origin) in
+    the frame of the obstacle's ``state``.
+    """
+    import shapely
+
+    shape = o.get("shape") or {}
+    name = shape.get("name")
+    if o.get("behavior") or o.get("kinematics") or "number" in o or "distribution" in o:
+        raise WorldFileError(f"{path}: obstacle {k} moves or is a random group (a scenario holds static obstacles)")
+    if shape.get("random_shape"):
+        raise WorldFileError(f"{path}: obstacle {k} has a random shape (IR-SIM draws it anew each time)")
+    pose = _pose(o)
+    if name == "circle":
+        (x, y), = _placed([shape.get("center", [0.0, 0.0])], pose)
+        return (x, y, float(shape["radius"]))
+    if name == "rectangle":
+        a, b = float(shape.get("length", 1.0)) / 2, float(shape.get("width", 1.0)) / 2
+        return shapely.Polygon(_placed([(-a, -b), (a, -b), (a, b), (-a, b)], pose))
+    if name in ("polygon", "linestring") and len(shape.get("vertices") or []) >= 2:
+        points = _placed(shape["vertices"], pose)
+        if name == "linestring":
+            return shapely.LineString(points)
+        if len(points) < 3 or not (poly := shapely.Polygon(points)).is_valid or poly.area <= 0:
+            raise WorldFileError(f"{path}: obstacle {k} is not a valid polygon (3 or more vertices, no crossing)")
+        return poly
+    raise WorldFileError(f"{path}: obstacle {k} is a {name!r} shape; expected circle, rectangle, polygon or "
+                         "linestring with its vertices")  # fmt: skip
+
+
 def world_scenario(doc: dict[str, Any], path: str | os.PathLike = "world") -> dict[str, Any]:
-    """One scenario row (our columns, discs as ``obstacle<k>_*``) from a world of static circles.
+    """One scenario row from a world of static obstacles: circles as discs (``obstacle<k>_*``), polygons,
+    rectangles and ``linestring`` walls as one WKT ``GEOMETRYCOLLECTION`` in ``obstacles`` (absent without them).
 
     Raises:
-        WorldFileError: the world has an obstacle that is not a static circle, or its robot is not one start pose.
+        WorldFileError: an obstacle moves, is drawn at random or is of another shape, or the robot is not one
+            start pose with a goal.
     """
+    import shapely
+
+    from neurofuzzy.world.shapes import to_wkt
+
     robot = doc["robot"][0] if isinstance(doc["robot"], list) else doc["robot"]
     meta = (doc.get("custom") or {}).get("neurofuzzy", {})
     offset = float(meta.get("law_offset", 0.0))
@@ -161,34 +252,33 @@ def world_scenario(doc: dict[str, Any], path: str | os.PathLike = "world") -> di
     row: dict[str, Any] = {"id": str(meta.get("id", Path(path).stem)),
                            "start_x": xr + offset * math.cos(theta), "start_y": yr + offset * math.sin(theta),
                            "start_theta": theta, "goal_x": float(goal[0]), "goal_y": float(goal[1])}  # fmt: skip
-    discs = []
+    discs, shapes = [], []
     for k, o in enumerate(doc.get("obstacle") or [], start=1):
-        shape = o.get("shape", {})
-        moving = o.get("behavior") or o.get("kinematics")
-        if shape.get("name") != "circle" or moving or "number" in o or "distribution" in o:
-            raise WorldFileError(f"{path}: obstacle {k} is not a static circle (a scenario holds discs only)")
-        centre = shape.get("center", [0.0, 0.0])
-        x, y = (float(o.get("state", [0, 0])[i]) + float(centre[i]) for i in (0, 1))
-        discs.append((x, y, float(shape["radius"])))
-    if not discs:
-        raise WorldFileError(f"{path}: no obstacle (a scenario has at least one disc)")
+        got = _static_obstacle(o, path, k)
+        (discs if isinstance(got, tuple) else shapes).append(got)
+    if not discs and not shapes:
+        raise WorldFileError(f"{path}: no obstacle (a scenario has at least one)")
     for k, (x, y, r) in enumerate(discs, start=1):
         stem = "obstacle" if k == 1 else f"obstacle{k}"
         row.update({f"{stem}_x": x, f"{stem}_y": y, f"{stem}_r": r})
+    if shapes:
+        row["obstacles"] = to_wkt(shapely.GeometryCollection(shapes))
     return row
 
 
 def worlds_scenarios(paths: Sequence[str | os.PathLike]) -> Scenarios:
-    """Our :class:`~neurofuzzy.world.scenarios.Scenarios` from disc worlds (one scenario each, float64)."""
+    """Our :class:`~neurofuzzy.world.scenarios.Scenarios` from worlds of static obstacles (one scenario each,
+    float64; NaN discs where a world has fewer, ``shapes`` where any world has polygons or walls)."""
     rows = [world_scenario(read_world(p), p) for p in paths]
     k = max(sum(1 for c in r if c.endswith("_r")) for r in rows)
-    tensors = {c: torch.tensor([r[c] for r in rows], dtype=torch.float64) for c in COLUMNS}
+    nan = math.nan
+    tensors = {c: torch.tensor([r.get(c, nan) for r in rows], dtype=torch.float64) for c in COLUMNS}
     extra = None
     if k > 1:
-        nan = math.nan
         extra = torch.tensor([[[r.get(f"obstacle{j}_{a}", nan) for a in "xyr"] for j in range(2, k + 1)]
                               for r in rows], dtype=torch.float64)  # fmt: skip
-    return Scenarios(**tensors, ids=[r["id"] for r in rows], extra_obstacles=extra)
+    shapes = [r.get("obstacles", "") for r in rows] if any("obstacles" in r for r in rows) else None
+    return Scenarios(**tensors, ids=[r["id"] for r in rows], extra_obstacles=extra, shapes=shapes)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
