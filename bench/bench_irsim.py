@@ -60,6 +60,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--d-obs-from", nargs="+", choices=("reference", "body"), default=["reference"],
                     help="d_obs from the law's point and/or from the car's body (each controller driven with each; "
                     "default: reference)")  # fmt: skip
+    ap.add_argument("--beyond-goal", choices=("repel", "ignore"), default="repel",
+                    help="obstacles seen farther than the goal repel (the paper's law) or are ignored")  # fmt: skip
     ap.add_argument("--json", help="write the summaries here")
     ap.add_argument("--csv", help="write one row per world and controller here")
     ap.add_argument("--render", help="draw the default (else paper) controller's drive in the first world of the "
@@ -85,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
                 for (name, policy), source in product(policies.items(), a.d_obs_from):
                     if name == "scripted expert" and (kind not in EXPERT_KINDS or source != a.d_obs_from[0]):
                         continue
-                    config = replace(DEFAULT_CONFIG, d_obs_from=source)
+                    config = replace(DEFAULT_CONFIG, d_obs_from=source, beyond_goal=a.beyond_goal)
                     several = len(a.d_obs_from) > 1 and name != "scripted expert"
                     label = f"{name}, d_obs from {source}" if several else name
                     t0 = time.perf_counter()
@@ -116,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
                 for env in envs:
                     env.end(0)
     print(f"\n{a.n} worlds of each kind, seed {a.seed}, law offset {a.law_offset}, lag {a.lag}, d_obs from "
-          f"{' and '.join(a.d_obs_from)}; "
+          f"{' and '.join(a.d_obs_from)}, beyond the goal {a.beyond_goal}; "
           f"{time.perf_counter() - started:.0f} s wall, 1 thread")  # fmt: skip
     print(format_summaries(summaries))
     if a.json:
@@ -129,6 +131,7 @@ def main(argv: list[str] | None = None) -> int:
             "target": a.target,
             "env_step": a.env_step,
             "d_obs_from": a.d_obs_from,
+            "beyond_goal": a.beyond_goal,
         }
         write_text_atomic(a.json, json.dumps({"settings": meta, "summaries": summaries}, indent=2) + "\n")
     if a.csv:

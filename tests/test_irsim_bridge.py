@@ -173,3 +173,18 @@ def test_importing_the_bridge_does_not_import_irsim():
     code = "import sys, neurofuzzy.irsim.bridge, neurofuzzy.irsim.worlds; assert 'irsim' not in sys.modules"
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_beyond_goal_ignore_drives_straight_past_a_wall_behind_the_goal(tmp_path):
+    from dataclasses import replace
+
+    from neurofuzzy.irsim.generate import wall
+
+    world = world_dict((0.0, 0.0, 0.0), (30.0, 0.0), [wall([(37.0, -20.0), (37.0, 20.0)])], Car())
+    path = write(tmp_path, "behind", world)
+    short = replace(DEFAULT_CONFIG, max_steps=400)
+    ignore_config = replace(short, beyond_goal="ignore")
+    ignore = drive(path, LawPolicy(constant(60.0), ignore_config), config=ignore_config)
+    assert ignore.outcome == "goal" and ignore.path_length == pytest.approx(29.0, abs=0.2)
+    repel = drive(path, LawPolicy(constant(60.0), short), config=short)
+    assert repel.outcome != "goal"  # the wall, 7 behind the goal and in range, turns the car off it

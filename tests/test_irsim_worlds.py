@@ -111,7 +111,8 @@ def test_polygons_rectangles_and_walls_become_the_wkt_column_placed_by_their_sta
 def test_worlds_that_are_no_scenario_are_refused_by_name(tmp_path):
     walker = {"shape": {"name": "circle", "radius": 1}, "state": [5, 5, 0], "behavior": {"name": "dash"}}
     bowtie = {"shape": {"name": "polygon", "vertices": [[0, 0], [2, 2], [2, 0], [0, 2]]}, "state": [9, 0, 0]}
-    for name, obstacle, why in [("walker", walker, "obstacle 1 moves"), ("bowtie", bowtie, "obstacle 1 is not a valid polygon")]:
+    cases = [("walker", walker, "obstacle 1 moves"), ("bowtie", bowtie, "obstacle 1 is not a valid polygon")]
+    for name, obstacle, why in cases:
         path = write_worlds([world_dict((0.0, 0.0, 0.0), (20.0, 0.0), [obstacle], name=name)], tmp_path)[0]
         with pytest.raises(WorldFileError, match=rf"{name}\.yaml: {why}"):
             worlds_scenarios([path])

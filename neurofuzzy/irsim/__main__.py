@@ -58,6 +58,12 @@ def build_parser() -> argparse.ArgumentParser:
         default="reference",
         help="d_obs from the law's point, or from the robot's body in the world (0 = contact; default: %(default)s)",
     )
+    ap.add_argument(
+        "--beyond-goal",
+        choices=("repel", "ignore"),
+        default="repel",
+        help="obstacles seen farther than the goal repel (the paper's law) or are ignored (default: %(default)s)",
+    )
     ap.add_argument("--csv", metavar="OUT", help="write one row per world and controller here (atomically)")
     ap.add_argument("--render", metavar="OUT", help="draw the first world's drive (.gif or .png)")
     ap.add_argument("--record-drives", metavar="DIR", help="write the first controller's runs as drive files here")
@@ -87,7 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (WorldFileError, *INPUT_ERRORS) as e:
         return fail(str(e))
     record = bool(a.render or a.record_drives)
-    config = replace(DEFAULT_CONFIG, d_obs_from=a.d_obs_from)
+    config = replace(DEFAULT_CONFIG, d_obs_from=a.d_obs_from, beyond_goal=a.beyond_goal)
     rows, summaries = [], []
     try:
         for i, (spec, policy) in enumerate(policies.items()):
@@ -116,7 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (WorldFileError, ValueError, OSError) as e:
         return fail(str(e))
     print(f"worlds: {len(paths)} ({Path(a.worlds[0])}{' ...' if len(a.worlds) > 1 else ''}); sensing {a.sensing}, "
-          f"lag {a.lag}, d_obs from {a.d_obs_from}")  # fmt: skip
+          f"lag {a.lag}, d_obs from {a.d_obs_from}, beyond the goal {a.beyond_goal}")  # fmt: skip
     print(format_summaries(summaries))
     return 0
 

@@ -51,6 +51,7 @@ from neurofuzzy.world.navigation import (
     attraction_angle,
     compose,
     perceive_scene,
+    repelling,
     steer,
 )
 from neurofuzzy.world.obstacles import Obstacles
@@ -89,7 +90,8 @@ class LawPolicy:
         p = obs.perception
         with torch.no_grad():
             raw = self.controller(torch.stack([p.theta_obs, p.d_obs], dim=-1)).reshape(-1).to(DTYPE)
-        theta_rep = torch.where(p.seen, raw, torch.zeros_like(raw))
+        active = repelling(p.seen, p.d_obs, obs.x, obs.y, obs.goal_x, obs.goal_y, self.config)
+        theta_rep = torch.where(active, raw, torch.zeros_like(raw))
         theta_or = compose(attraction_angle(obs.x, obs.y, obs.goal_x, obs.goal_y), theta_rep)
         return steer(theta_or, obs.theta, self.config), theta_rep
 

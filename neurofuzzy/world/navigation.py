@@ -79,6 +79,10 @@ class RobotConfig:
         "reference", "where d_obs is measured from: reference (the reference point, the paper's) or body (the "
         "body of --robot-length/-width/-rear-overhang or --robot-radius, 0 = contact; docs/simulation.md)",
         flag="--d-obs-from")  # fmt: skip
+    beyond_goal: Literal["repel", "ignore"] = setting(
+        "repel", "obstacles seen farther than the target (d_obs > the reference point's distance to it): repel "
+        "(the paper's law: whatever is in view repels) or ignore (no repulsion from what lies beyond the target, "
+        "such as the wall behind a goal in a room; docs/simulation.md)", flag="--beyond-goal")  # fmt: skip
     scan_beams: int = setting(181, "beams of the simulated scan, evenly spaced over --scan-fov-deg", "beams",
                               flag="--scan-beams", minimum=2, applies=_scanning,
                               applies_text="--perception scan")  # fmt: skip
@@ -301,6 +305,21 @@ def perceive_scene(scene: Scene, config: RobotConfig, generator: torch.Generator
     )  # fmt: skip
 
 
+def repelling(
+    seen: torch.Tensor, d_obs: torch.Tensor, x: torch.Tensor, y: torch.Tensor, goal_x: torch.Tensor,
+    goal_y: torch.Tensor, config: RobotConfig,
+) -> torch.Tensor:  # fmt: skip
+    """Where the repulsive angle applies, bool ``(R,)``: an obstacle is seen and, with ``config.beyond_goal ==
+    "ignore"``, it is no farther (``d_obs``, units) than the target is from the reference point ``(x, y)``.
+
+    Why the option: with the paper's law a surface just beyond the target (a room's far wall) repels the robot in
+    its last metres, it misses the target's tolerance, and a car that cannot turn inside its turning circle then
+    circles the target or drives into that wall."""
+    if config.beyond_goal == "repel":
+        return seen
+    return seen & (d_obs <= torch.hypot(goal_x - x, goal_y - y))
+
+
 def attraction_angle(x: torch.Tensor, y: torch.Tensor, goal_x: torch.Tensor, goal_y: torch.Tensor) -> torch.Tensor:
     """Angle of V_att, the unit vector from the robot to the target, rad (world)."""
     return torch.atan2(goal_y - y, goal_x - x)
@@ -378,7 +397,8 @@ def command_scene(
     attraction, steer.
 
     ``controller`` is any callable ``(B, 2) -> (B, 1)`` (a :class:`~neurofuzzy.TSFuzzyLayer` included); it is
-    called on every robot at once and its output is ignored where nothing is seen. The law and Table 1 are the
+    called on every robot at once and its output is ignored where nothing is seen (or, with ``config.beyond_goal
+    == "ignore"``, where what is seen lies beyond the target: :func:`repelling`). The law and Table 1 are the
     paper's."""
     x, y, theta, goal_x, goal_y = scene.x, scene.y, scene.theta, scene.goal_x, scene.goal_y
     p = perceive_scene(scene, config, generator)
@@ -386,7 +406,7 @@ def command_scene(
     with torch.no_grad():
         raw = controller(inputs)
     raw = raw.reshape(-1).to(dtype=x.dtype, device=x.device)  # (R,)
-    theta_rep = torch.where(p.seen, raw, 0.0)
+    theta_rep = torch.where(repelling(p.seen, p.d_obs, x, y, goal_x, goal_y, config), raw, 0.0)
     theta_att = attraction_angle(x, y, goal_x, goal_y)
     theta_or = compose(theta_att, theta_rep)
     phi = steer(theta_or, theta, config)
