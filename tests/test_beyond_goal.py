@@ -12,6 +12,7 @@ from neurofuzzy.world.scenarios import load_scenarios
 from neurofuzzy.world.simulator import Outcome
 
 IGNORE = replace(DEFAULT_CONFIG, beyond_goal="ignore")
+REPEL = replace(DEFAULT_CONFIG, beyond_goal="repel")  # the paper's law
 
 
 def turn_60(inputs: torch.Tensor) -> torch.Tensor:
@@ -29,7 +30,7 @@ def scene(goal_x: float):
 
 def test_an_obstacle_beyond_the_goal_repels_only_under_the_papers_law():
     near_goal = scene(5.0)  # the goal 5 ahead, the obstacle's surface 10
-    repel = command_scene(turn_60, near_goal, DEFAULT_CONFIG)
+    repel = command_scene(turn_60, near_goal, REPEL)
     ignore = command_scene(turn_60, near_goal, IGNORE)
     assert bool(repel.seen) and bool(ignore.seen)  # perception is the same: only the law differs
     assert float(repel.theta_rep) == 60.0 and float(repel.phi) != 0.0
@@ -44,7 +45,8 @@ def test_repelling_compares_d_obs_with_the_goal_distance():
     zero = torch.zeros(4, dtype=torch.float64)
     goal_x, goal_y = zero + 3.0, zero + 4.0  # 5 units away
     assert repelling(seen, d_obs, zero, zero, goal_x, goal_y, IGNORE).tolist() == [True, True, False, False]
-    assert repelling(seen, d_obs, zero, zero, goal_x, goal_y, DEFAULT_CONFIG).tolist() == seen.tolist()
+    assert repelling(seen, d_obs, zero, zero, goal_x, goal_y, REPEL).tolist() == seen.tolist()
+    assert DEFAULT_CONFIG.beyond_goal == "ignore"
 
 
 def test_a_wall_behind_the_goal_no_longer_turns_the_car_away_from_it(tmp_path):
@@ -54,7 +56,7 @@ def test_a_wall_behind_the_goal_no_longer_turns_the_car_away_from_it(tmp_path):
                    'w,0,0,0,30,0,,,,"LINESTRING (37 -20, 37 20)"\n')  # fmt: skip
     suite = load_scenarios(csv)
     car = replace(DEFAULT_CONFIG, length=2.6, width=1.2, rear_overhang=0.3, perception="scan", max_steps=400)
-    repel = run_controller(turn_60, suite, car)
+    repel = run_controller(turn_60, suite, replace(car, beyond_goal="repel"))
     ignore = run_controller(turn_60, suite, replace(car, beyond_goal="ignore"))
     assert int(ignore.outcome[0]) == Outcome.GOAL
     assert math.isclose(float(ignore.path_length[0]), 29.0, abs_tol=0.2)  # straight: 30 less the 1-unit tolerance

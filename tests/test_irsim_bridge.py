@@ -186,5 +186,6 @@ def test_beyond_goal_ignore_drives_straight_past_a_wall_behind_the_goal(tmp_path
     ignore_config = replace(short, beyond_goal="ignore")
     ignore = drive(path, LawPolicy(constant(60.0), ignore_config), config=ignore_config)
     assert ignore.outcome == "goal" and ignore.path_length == pytest.approx(29.0, abs=0.2)
-    repel = drive(path, LawPolicy(constant(60.0), short), config=short)
+    repel_config = replace(short, beyond_goal="repel")
+    repel = drive(path, LawPolicy(constant(60.0), repel_config), config=repel_config)
     assert repel.outcome != "goal"  # the wall, 7 behind the goal and in range, turns the car off it

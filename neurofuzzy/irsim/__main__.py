@@ -60,9 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument(
         "--beyond-goal",
-        choices=("repel", "ignore"),
-        default="repel",
-        help="obstacles seen farther than the goal repel (the paper's law) or are ignored (default: %(default)s)",
+        choices=("ignore", "repel"),
+        default="ignore",
+        help="obstacles seen farther than the goal are ignored or repel (the paper's law) (default: %(default)s)",
     )
     ap.add_argument("--csv", metavar="OUT", help="write one row per world and controller here (atomically)")
     ap.add_argument("--render", metavar="OUT", help="draw the first world's drive (.gif or .png)")

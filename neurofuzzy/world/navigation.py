@@ -79,10 +79,10 @@ class RobotConfig:
         "reference", "where d_obs is measured from: reference (the reference point, the paper's) or body (the "
         "body of --robot-length/-width/-rear-overhang or --robot-radius, 0 = contact; docs/simulation.md)",
         flag="--d-obs-from")  # fmt: skip
-    beyond_goal: Literal["repel", "ignore"] = setting(
-        "repel", "obstacles seen farther than the target (d_obs > the reference point's distance to it): repel "
-        "(the paper's law: whatever is in view repels) or ignore (no repulsion from what lies beyond the target, "
-        "such as the wall behind a goal in a room; docs/simulation.md)", flag="--beyond-goal")  # fmt: skip
+    beyond_goal: Literal["ignore", "repel"] = setting(
+        "ignore", "obstacles seen farther than the target (d_obs > the reference point's distance to it): ignore "
+        "(no repulsion from what lies beyond the target, such as the wall behind a goal) or repel (the paper's "
+        "law: whatever is in view repels; docs/simulation.md)", flag="--beyond-goal")  # fmt: skip
     scan_beams: int = setting(181, "beams of the simulated scan, evenly spaced over --scan-fov-deg", "beams",
                               flag="--scan-beams", minimum=2, applies=_scanning,
                               applies_text="--perception scan")  # fmt: skip
@@ -310,11 +310,12 @@ def repelling(
     goal_y: torch.Tensor, config: RobotConfig,
 ) -> torch.Tensor:  # fmt: skip
     """Where the repulsive angle applies, bool ``(R,)``: an obstacle is seen and, with ``config.beyond_goal ==
-    "ignore"``, it is no farther (``d_obs``, units) than the target is from the reference point ``(x, y)``.
+    "ignore"`` (the default), it is no farther (``d_obs``, units) than the target is from the reference point
+    ``(x, y)``; ``"repel"`` is the paper's law.
 
-    Why the option: with the paper's law a surface just beyond the target (a room's far wall) repels the robot in
-    its last metres, it misses the target's tolerance, and a car that cannot turn inside its turning circle then
-    circles the target or drives into that wall."""
+    Why not the paper's law by default: with it a surface just beyond the target (a room's far wall, a disc past
+    the goal) repels the robot in its last metres, it misses the target's tolerance, and a car that cannot turn
+    inside its turning circle then circles the target (a timeout) or drives into that wall."""
     if config.beyond_goal == "repel":
         return seen
     return seen & (d_obs <= torch.hypot(goal_x - x, goal_y - y))
