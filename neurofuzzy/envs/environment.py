@@ -1,12 +1,20 @@
-"""A Gymnasium environment of the paper's robot among circular obstacles, one robot and a batched vector form.
+"""A Gymnasium environment of the paper's robot among obstacles of any shape, one robot and a batched vector form.
 
 ``import neurofuzzy.envs`` registers it as ``neurofuzzy/ObstacleAvoidance-v0`` (``gymnasium.make``); the
-classes are :class:`ObstacleAvoidanceEnv` (one robot, stepped on plain Python floats so that a step costs
-microseconds) and :class:`ObstacleAvoidanceVectorEnv` (N robots on the batched simulator's tensors). The
-physics are those of :mod:`neurofuzzy.world.simulator`: eq. 1 integrated exactly over ``dt`` by the one
-definition both share (:func:`neurofuzzy.world.kinematics.integrate`, on floats here, on tensors there) and the same
-termination, whose outcome is the simulator's :class:`~neurofuzzy.world.simulator.Outcome`; the perception and the
-law are those of :mod:`neurofuzzy.world.navigation`.
+classes are :class:`ObstacleAvoidanceEnv` (one robot) and
+:class:`~neurofuzzy.envs.vector_environment.ObstacleAvoidanceVectorEnv` (N robots on the batched simulator's
+tensors, in its own module and importable from here too). The physics are those of
+:mod:`neurofuzzy.world.simulator`: eq. 1 integrated exactly over ``dt`` by the one definition both share
+(:func:`neurofuzzy.world.kinematics.integrate`, on floats here, on tensors there), the simulator's collision and
+clearance (:mod:`neurofuzzy.envs.physics`) and the same termination, whose outcome is the simulator's
+:class:`~neurofuzzy.world.simulator.Outcome`; the perception and the law are those of
+:mod:`neurofuzzy.world.navigation`.
+
+**Worlds**: a scenario's discs and its shapes (walls, polylines and polygons of the scenario CSV's WKT
+``obstacles`` column, :meth:`~neurofuzzy.world.scenarios.Scenarios.obstacles`). The one robot steps on plain
+Python floats (microseconds a step) among discs with the default robot (exact geometry, a point or the disc of
+``robot_radius``); among shapes, with a rectangular body (``RobotConfig.length`` > 0), ``perception="scan"`` or
+``d_obs_from="body"`` it steps on one-robot tensors through the simulator's functions (about 0.3 ms a step).
 
 **Observation** ``Box(5,)`` float32
 
@@ -15,8 +23,8 @@ idx  name           unit   meaning
 ===  =============  =====  ===================================================================================
 0    ``theta_obs``  deg    bearing of the nearest obstacle surface in view, fuzzy convention (negative =
                            left); 0 when none is in view
-1    ``d_obs``      units  distance to that surface (negative inside it, >= -1000); ``sensor_range`` when
-                           none in view
+1    ``d_obs``      units  distance to that surface (negative inside it, >= -1000; from the body with
+                           ``d_obs_from="body"``); ``sensor_range`` when none in view
 2    ``seen``       1      1.0 when an obstacle is in view (range and field of view of ``RobotConfig``), else 0
 3    ``alpha_att``  deg    direction of the target relative to the heading, wrap(theta_att - theta),
                            counter-clockwise (left) positive, in [-180, 180)
@@ -24,7 +32,9 @@ idx  name           unit   meaning
 ===  =============  =====  ===================================================================================
 
 The first two are the fuzzy controller's inputs, so a repulsive controller is a policy
-``action = controller(obs[:2])``.
+``action = controller(obs[:2])``. With ``perception="scan"`` they come from the simulated range sensor
+(:mod:`neurofuzzy.world.range_sensor`); its noise and dropouts are drawn from a torch generator seeded from
+``np_random`` at each reset, so ``reset(seed=...)`` reproduces an episode.
 
 **Action** ``Box(1,)`` float32, by ``action_type``
 
@@ -42,10 +52,10 @@ action_type      unit   range          meaning
 collision.
 
 **Termination**: ``terminated`` on reaching the target (distance <= ``goal_tolerance``) or on a collision
-(``d_obs < robot_radius`` for any obstacle), checked in that order after moving, as in the simulator;
-``truncated`` after ``max_steps`` (3000) steps. ``info`` holds ``outcome`` (the :class:`Outcome` name in
-lower case: "running", "goal", "collision", "timeout"), ``steps``, ``path_length`` and ``min_clearance`` (units),
-and the ``scenario`` id.
+(the robot's clearance below 0 — the point's or the disc's of ``robot_radius``, or the rectangle's — at the new
+pose or on the way there: swept, as in the simulator), checked in that order after moving; ``truncated`` after
+``max_steps`` (3000) steps. ``info`` holds ``outcome`` (the :class:`Outcome` name in lower case: "running",
+"goal", "collision", "timeout"), ``steps``, ``path_length`` and ``min_clearance`` (units), and the ``scenario`` id.
 
 **Reset**: ``reset(seed=...)`` draws a scenario uniformly from ``scenarios`` (a suite, or a CSV path), or when
 ``scenarios`` is None the next fresh one from :func:`neurofuzzy.world.scenarios.generate_cluttered` (2–6 discs;
@@ -70,86 +80,60 @@ from typing import Any
 import numpy as np
 import torch
 
+from neurofuzzy.envs.physics import clearance_at, scan_generator, swept_hits
+from neurofuzzy.envs.spaces import (
+    COLLISION_REWARD,
+    D_GOAL_HIGH,
+    D_OBS_LOW,
+    GOAL_REWARD,
+    OUTCOME_NAMES,
+    THETA_REP_LIMIT,
+    action_space,
+    checked_actions,
+    checked_index,
+    observation_space,
+    suite_of,
+)
+from neurofuzzy.envs.vector_environment import ObstacleAvoidanceVectorEnv
 from neurofuzzy.extras import require
 from neurofuzzy.world.kinematics import integrate, wrap_float
-from neurofuzzy.world.navigation import (
-    DEFAULT_CONFIG,
-    RobotConfig,
-    attraction_angle,
-    compose,
-    perceive_scene,
-    steer,
-    wrap_angle,
-)
+from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig, perceive_scene
 from neurofuzzy.world.obstacles import Obstacles
-from neurofuzzy.world.scenarios import Scenarios, generate_cluttered, load_scenarios
+from neurofuzzy.world.scenarios import Scenarios, generate_cluttered
 from neurofuzzy.world.scene import Scene
 from neurofuzzy.world.simulator import Outcome
 
 gym = require("gymnasium", "envs", "the Gymnasium environment")
-spaces = require("gymnasium.spaces", "envs", "the Gymnasium environment")
 
-THETA_REP_LIMIT = 135.0  # deg, the output universe
+__all__ = [
+    "COLLISION_REWARD",
+    "GENERATED_BATCH",
+    "GOAL_REWARD",
+    "OUTCOME_NAMES",
+    "THETA_REP_LIMIT",
+    "ObstacleAvoidanceEnv",
+    "ObstacleAvoidanceVectorEnv",
+    "numpy_controller",
+]
+
 #: Without a suite, scenarios are generated this many at a time (one seed from ``np_random`` per batch).
 GENERATED_BATCH = 256
-GOAL_REWARD = 10.0
-COLLISION_REWARD = -100.0
 
-
-#: ``info["outcome"]``: each :class:`Outcome`'s name in lower case, indexed by its value ("running", "goal", ...).
-OUTCOME_NAMES = tuple(o.name.lower() for o in sorted(Outcome))
 # The members as module names: the one-robot step compares them every step, and an enum attribute costs more.
 RUNNING, GOAL, COLLISION, TIMEOUT = Outcome.RUNNING, Outcome.GOAL, Outcome.COLLISION, Outcome.TIMEOUT
 
 
-def _suite(scenarios: Scenarios | str | os.PathLike | None) -> Scenarios | None:
-    if scenarios is None or isinstance(scenarios, Scenarios):
-        return scenarios
-    return load_scenarios(scenarios)
+def _on_tensors(config: RobotConfig) -> bool:
+    """The robot or its perception needs the tensor path (a rectangle, the scan, d_obs from the body)."""
+    return config.has_body or config.perception == "scan" or config.d_obs_from == "body"
 
 
-#: Bounds of the observation's distances (units): d_obs is at least minus an obstacle's radius, d_goal is
-#: clipped to this (the suites' targets are at most ~200 units away).
-D_OBS_LOW, D_GOAL_HIGH = -1000.0, 1.0e4
-
-
-def _observation_space(config: RobotConfig) -> spaces.Box:
-    low = np.array([-180.0, D_OBS_LOW, 0.0, -180.0, 0.0], dtype=np.float32)
-    high = np.array([180.0, config.sensor_range, 1.0, 180.0, D_GOAL_HIGH], dtype=np.float32)
-    return spaces.Box(low, high, dtype=np.float32)
-
-
-def _action_space(action_type: str, config: RobotConfig) -> spaces.Box:
-    if action_type == "theta_rep":
-        limit = THETA_REP_LIMIT
-    elif action_type == "steering":
-        limit = config.phi_max
-    else:
-        raise ValueError(f"action_type must be 'theta_rep' or 'steering', got {action_type!r}")
-    return spaces.Box(-limit, limit, shape=(1,), dtype=np.float32)
-
-
-def _actions(action: Any, n: int | None, action_type: str) -> np.ndarray:
-    """``action`` as ``(n,)`` float64 (``n`` None: one robot, a scalar or one element); raises ValueError for the
-    wrong number of values or a non-finite one, which would make the observation and reward NaN for ever."""
-    try:
-        a = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ValueError(f"action must be numbers ({action_type}), got {action!r}") from None
-    want = 1 if n is None else n
-    if a.size != want or (n is not None and a.ndim not in (1, 2)) or (a.ndim == 2 and a.shape[1] != 1):
-        what = "one value, shape (1,)" if n is None else f"{n} actions, shape ({n}, 1), one per robot"
-        raise ValueError(f"action: expected {what}; got shape {a.shape}")
-    a = a.reshape(want)
-    bad = np.flatnonzero(~np.isfinite(a))
-    if bad.size:
-        where = "" if n is None else f" of robot {int(bad[0])}"
-        raise ValueError(f"action{where} is {a[bad[0]]} ({action_type}): actions must be finite")
-    return a
+def _one(*values: float) -> list[torch.Tensor]:
+    return [torch.tensor([v], dtype=torch.float64) for v in values]
 
 
 class ObstacleAvoidanceEnv(gym.Env):
-    """One robot among circular obstacles (see the module docstring for the spaces, reward and termination).
+    """One robot among obstacles of any shape (see the module docstring for the spaces, reward and termination).
 
     Args:
         scenarios: a :class:`~neurofuzzy.world.scenarios.Scenarios` suite or a scenario CSV to draw from;
@@ -170,22 +154,29 @@ class ObstacleAvoidanceEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.suite = _suite(scenarios)
+        self.suite = suite_of(scenarios)
         self.action_type = action_type
         self.config = config
         self.render_mode = render_mode
-        self.observation_space = _observation_space(config)
-        self.action_space = _action_space(action_type, config)
+        self.observation_space = observation_space(config)
+        self.action_space = action_space(action_type, config)
         self._table = None if self.suite is None else _scenario_table(self.suite)
-        self.obstacles: list[tuple[float, float, float]] = []
+        self.obstacles: list[tuple[float, float, float]] = []  # the discs (x, y, r)
+        self.segments: list[tuple[float, float, float, float]] = []  # the walls' and polygons' edges
         self.path: list[tuple[float, float]] = []
         self._generated: list = []  # scenarios generated ahead when there is no suite
+        self._world: Obstacles | None = None  # the scenario's obstacles as one-robot tensors (the tensor path)
+        self._generator: torch.Generator | None = None
 
-    # --- physics on floats ---------------------------------------------------------------------------------
+    # --- physics ---------------------------------------------------------------------------------------------
 
     def _perceive(self) -> tuple[float, float, bool, float]:
-        """(theta_obs deg, d_obs units, seen, clearance to the nearest surface) at the current pose."""
+        """(theta_obs deg, d_obs units, seen, clearance minus robot_radius) at the current pose."""
         c = self.config
+        if self._world is not None:
+            x, y, theta = _one(self.x, self.y, self.theta)
+            clearance = float(clearance_at(self._world, x, y, theta, c)[0])
+            return (*_perceive_one(self._world, self.x, self.y, self.theta, c, self._generator), clearance)
         best_d, best_t, seen_any, clearance = math.inf, 0.0, False, math.inf
         near_d, near_t = math.inf, 0.0
         for ox, oy, r in self.obstacles:
@@ -199,10 +190,18 @@ class ObstacleAvoidanceEnv(gym.Env):
                 best_d, best_t, seen_any = d, t, True
         if not seen_any:
             best_d, best_t = near_d, near_t
-        if c.perception == "scan" or c.d_obs_from == "body":  # the simulated range sensor, or d_obs from the
-            # body (the vector env gets both from perceive_scene)
-            best_t, best_d, seen_any = _scan_view(self.obstacles, self.x, self.y, self.theta, c)
-        return best_t, best_d, seen_any, clearance
+        return best_t, best_d, seen_any, clearance - c.robot_radius
+
+    def _swept(self, before: tuple[float, float], previous: float) -> bool:
+        """Whether the robot touched an obstacle on its way from ``before`` (as the simulator checks it)."""
+        c = self.config
+        world = self._world
+        if world is None:  # discs on floats: only a robot within half a step of one at either end can
+            if min(previous, self._clearance) > 0.5 * c.speed * c.dt:
+                return False
+            world = Obstacles.from_discs(torch.tensor(self.obstacles, dtype=torch.float64).reshape(1, -1, 3))
+        bx, by, x, y, theta, now, prev = _one(*before, self.x, self.y, self.theta, self._clearance, previous)
+        return bool(swept_hits(world, (bx, by), x, y, theta, c, now, prev)[0])
 
     def _observe(self) -> np.ndarray:
         theta_obs, d_obs, seen, self._clearance = self._perceive()
@@ -227,12 +226,13 @@ class ObstacleAvoidanceEnv(gym.Env):
             "scenario": self.scenario_id,
         }
 
-    def _check(self) -> None:
-        """Termination at the current pose: collision, then goal, then timeout (as the simulator)."""
+    def _check(self, before: tuple[float, float] | None = None, previous: float = math.inf) -> None:
+        """Termination at the current pose (and on the way from ``before``, the previous position, whose
+        clearance was ``previous``): collision, then goal, then timeout (as the simulator)."""
         c = self.config
-        clearance = self._clearance - c.robot_radius
+        clearance = self._clearance
         self.min_clearance = min(self.min_clearance, clearance)
-        if clearance < 0:
+        if clearance < 0 or (before is not None and self._swept(before, previous)):
             self.outcome = COLLISION
         elif self._d_goal <= c.goal_tolerance:
             self.outcome = GOAL
@@ -245,7 +245,7 @@ class ObstacleAvoidanceEnv(gym.Env):
         if "index" in options and self._table is None:
             raise ValueError("options['index'] picks a row of a scenario suite; this environment has none")
         if self._table is not None:
-            i = _index(options["index"], len(self._table)) if "index" in options else None
+            i = checked_index(options["index"], len(self._table)) if "index" in options else None
             row = self._table[i if i is not None else int(self.np_random.integers(len(self._table)))]
         else:
             if seed is not None or not self._generated:
@@ -253,7 +253,15 @@ class ObstacleAvoidanceEnv(gym.Env):
                                            prefix="generated-")  # fmt: skip
                 self._generated = _scenario_table(batch)[::-1]
             row = self._generated.pop()
-        self.scenario_id, (self.x, self.y, self.theta), self.goal, self.obstacles = row
+        self.scenario_id, (self.x, self.y, self.theta), self.goal, self.obstacles, (world, k) = row
+        self._world = None
+        if world.has_segments or _on_tensors(self.config):
+            self._world = world.select(torch.tensor([k]))
+        self.segments = [] if not world.has_segments else [
+            tuple(s) for s, m in zip(self._world.segments[0].tolist(), self._world.segment_mask[0].tolist(),
+                                     strict=True) if m
+        ]  # fmt: skip
+        self._generator = scan_generator(self.np_random, self.config)
         self.theta = wrap_float(self.theta)
         self.steps, self.outcome, self.min_clearance = 0, RUNNING, math.inf
         self.path = [(self.x, self.y)]
@@ -267,7 +275,7 @@ class ObstacleAvoidanceEnv(gym.Env):
         if self.outcome != RUNNING:
             raise RuntimeError("step() after the episode ended: call reset()")
         c = self.config
-        a = float(_actions(action, None, self.action_type)[0])
+        a = float(checked_actions(action, None, self.action_type)[0])
         if self.action_type == "theta_rep":
             theta_rep = min(max(a, -THETA_REP_LIMIT), THETA_REP_LIMIT) if self._seen else 0.0
             theta_or = wrap_float(self._theta_att - math.radians(theta_rep))
@@ -275,13 +283,14 @@ class ObstacleAvoidanceEnv(gym.Env):
         else:
             phi = a
         phi = min(max(phi, -c.phi_max), c.phi_max)
+        before, previous = (self.x, self.y), self._clearance
         self.x, self.y, self.theta = integrate(self.x, self.y, self.theta, phi, c)
         self.steps += 1
-        before = self._d_goal
+        d_before = self._d_goal
         obs = self._observe()
-        self._check()
+        self._check(before, previous)
         self.path.append((self.x, self.y))
-        reward = before - self._d_goal
+        reward = d_before - self._d_goal
         if self.outcome == GOAL:
             reward += GOAL_REWARD
         elif self.outcome == COLLISION:
@@ -295,27 +304,19 @@ class ObstacleAvoidanceEnv(gym.Env):
             return None
         from neurofuzzy.envs.rendering import rasterise  # numpy only
 
-        return rasterise(self.obstacles, (self.x, self.y, self.theta), self.goal, self.path)
+        return rasterise(self.obstacles, (self.x, self.y, self.theta), self.goal, self.path, segments=self.segments)
 
 
-def _index(value: Any, n: int) -> int:
-    """``options["index"]`` checked against a suite of ``n`` scenarios."""
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ValueError(f"options['index'] must be a whole number, got {value!r}")
-    if not 0 <= value < n:
-        raise ValueError(f"options['index'] = {value} is outside the suite of {n} scenario(s) (0..{n - 1})")
-    return int(value)
-
-
-def _scenario_table(s: Scenarios) -> list[tuple[str, tuple[float, float, float], tuple[float, float], list]]:
-    """Every scenario as plain floats: (id, start pose, goal, [(x, y, r), ...])."""
+def _scenario_table(s: Scenarios) -> list[tuple]:
+    """Every scenario as plain floats: (id, start pose, goal, [(x, y, r), ...], (the suite's obstacles, row))."""
     world = s.obstacles()
     obs, mask = world.discs.to("cpu", torch.float64).tolist(), world.disc_mask.to("cpu").tolist()
+    world = world.to("cpu", torch.float64)
     cols = [getattr(s, c).to("cpu", torch.float64).tolist() for c in ("start_x", "start_y", "start_theta",
                                                                        "goal_x", "goal_y")]  # fmt: skip
     return [
         (ident, (cols[0][i], cols[1][i], cols[2][i]), (cols[3][i], cols[4][i]),
-         [tuple(o) for o, m in zip(obs[i], mask[i], strict=True) if m])
+         [tuple(o) for o, m in zip(obs[i], mask[i], strict=True) if m], (world, i))
         for i, ident in enumerate(s.ids)
     ]  # fmt: skip
 
@@ -337,127 +338,16 @@ def numpy_controller(layer: torch.nn.Module):
     return controller
 
 
-class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
-    """N robots at once on the batched simulator's tensors (float64, CPU), with same-step autoreset.
-
-    Spaces, reward and termination are those of :class:`ObstacleAvoidanceEnv`, batched: observations
-    ``(N, 5)``, actions ``(N, 1)``. When a robot's episode ends, the observation returned for it is already the
-    first of its next episode (the last one is in ``infos["final_obs"]``, with ``infos["final_info"]``).
-
-    Args:
-        num_envs: N.
-        scenarios: the suite to draw from (a CSV path or a Scenarios); None: the cluttered training suite.
-        action_type, config: as for :class:`ObstacleAvoidanceEnv`.
-    """
-
-    metadata = {"autoreset_mode": gym.vector.AutoresetMode.SAME_STEP, "render_modes": []}
-
-    def __init__(
-        self,
-        num_envs: int,
-        scenarios: Scenarios | str | os.PathLike | None = None,
-        action_type: str = "theta_rep",
-        config: RobotConfig = DEFAULT_CONFIG,
-    ) -> None:
-        from neurofuzzy.world.scenarios import CLUTTERED_TRAIN_PATH
-
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
-            raise ValueError(f"num_envs must be a whole number >= 1, got {num_envs!r}")
-        self.num_envs = int(num_envs)
-        self.suite = _suite(scenarios if scenarios is not None else CLUTTERED_TRAIN_PATH).to("cpu", torch.float64)
-        self.action_type = action_type
-        self.config = config
-        self.single_observation_space = _observation_space(config)
-        self.single_action_space = _action_space(action_type, config)
-        self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, self.num_envs)
-        self.action_space = gym.vector.utils.batch_space(self.single_action_space, self.num_envs)
-        world = self.suite.obstacles()  # the discs (this env's worlds; shapes are the one-robot env's)
-        self._world = Obstacles.from_discs(world.discs, world.disc_mask).columnar()  # (S, K, 3), (S, K)
-
-    def _draw(self, which: torch.Tensor) -> None:
-        """New scenarios for the robots in ``which`` (bool ``(N,)``)."""
-        n = int(which.sum())
-        if n == 0:
-            return
-        pick = torch.from_numpy(self.np_random.integers(len(self.suite), size=n)).long()
-        s = self.suite
-        self.index[which] = pick
-        self.x[which], self.y[which] = s.start_x[pick], s.start_y[pick]
-        self.theta[which] = wrap_angle(s.start_theta[pick])
-        self.steps[which] = 0
-        self.min_clearance[which] = math.inf
-
-    def _scene(self) -> Scene:
-        s, i = self.suite, self.index
-        return Scene(self.x, self.y, self.theta, s.goal_x[i], s.goal_y[i], self._world.select(i))
-
-    def _observe(self, scene: Scene) -> tuple[np.ndarray, Any]:
-        p = perceive_scene(scene, self.config)
-        att = attraction_angle(self.x, self.y, scene.goal_x, scene.goal_y)
-        d_goal = torch.hypot(scene.goal_x - self.x, scene.goal_y - self.y)
-        obs = torch.stack([
-            torch.where(p.seen, p.theta_obs, 0.0),
-            torch.where(p.seen, p.d_obs.clamp_min(D_OBS_LOW), self.config.sensor_range),
-            p.seen.double(), torch.rad2deg(wrap_angle(att - self.theta)), d_goal.clamp_max(D_GOAL_HIGH),
-        ], dim=-1)  # fmt: skip
-        return obs.float().numpy(), (p, att, d_goal)
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed)
-        n = self.num_envs
-        self.index = torch.zeros(n, dtype=torch.long)
-        self.x, self.y, self.theta = (torch.zeros(n, dtype=torch.float64) for _ in range(3))
-        self.steps = torch.zeros(n, dtype=torch.long)
-        self.min_clearance = torch.full((n,), math.inf, dtype=torch.float64)
-        self._draw(torch.ones(n, dtype=torch.bool))
-        obs, self._last = self._observe(self._scene())
-        return obs, {}
-
-    def step(self, actions):
-        if not hasattr(self, "_last"):
-            raise RuntimeError("step() before reset(): call reset() to start the episodes")
-        c = self.config
-        a = torch.from_numpy(_actions(actions, self.num_envs, self.action_type))
-        p, att, d_before = self._last
-        if self.action_type == "theta_rep":
-            theta_rep = torch.where(p.seen, a.clamp(-THETA_REP_LIMIT, THETA_REP_LIMIT), 0.0)
-            phi = steer(compose(att, theta_rep), self.theta, c)
-        else:
-            phi = a.clamp(-c.phi_max, c.phi_max)
-        self.x, self.y, self.theta = integrate(self.x, self.y, self.theta, phi, c)
-        self.steps += 1
-        scene = self._scene()
-        clearance = scene.clearance() - c.robot_radius
-        self.min_clearance = torch.minimum(self.min_clearance, clearance)
-        d_goal = torch.hypot(scene.goal_x - self.x, scene.goal_y - self.y)
-        collision = clearance < 0
-        goal = ~collision & (d_goal <= c.goal_tolerance)
-        timeout = ~collision & ~goal & (self.steps >= c.max_steps)
-        reward = (d_before - d_goal) + GOAL_REWARD * goal + COLLISION_REWARD * collision
-        terminated, truncated = collision | goal, timeout
-        done = terminated | truncated
-        obs, last = self._observe(scene)
-        infos: dict[str, Any] = {}
-        if bool(done.any()):
-            outcome = torch.where(collision, Outcome.COLLISION, torch.where(goal, Outcome.GOAL, Outcome.TIMEOUT))
-            infos["final_obs"] = obs.copy()
-            infos["final_info"] = {
-                "outcome": np.array([OUTCOME_NAMES[int(o)] for o in outcome]),
-                "steps": self.steps.numpy().copy(),
-                "min_clearance": self.min_clearance.numpy().copy(),
-            }
-            infos["_final_obs"] = done.numpy()
-            self._draw(done)
-            obs, last = self._observe(self._scene())
-        self._last = last
-        return obs, reward.numpy(), terminated.numpy(), truncated.numpy(), infos
+def _perceive_one(world: Obstacles, x: float, y: float, theta: float, config: RobotConfig,
+                  generator: torch.Generator | None = None) -> tuple[float, float, bool]:  # fmt: skip
+    """(theta_obs deg, d_obs units, seen) of one robot in its world ``(1, ...)`` through :func:`perceive_scene`."""
+    px, py, pt = _one(x, y, theta)
+    p = perceive_scene(Scene(px, py, pt, px, py, world), config, generator)
+    return float(p.theta_obs[0]), float(p.d_obs[0]), bool(p.seen[0])
 
 
 def _scan_view(obstacles: list, x: float, y: float, theta: float, config: RobotConfig) -> tuple[float, float, bool]:
-    """(theta_obs deg, d_obs units, seen) of one robot among its discs through :func:`perceive_scene` (the
-    simulated range sensor, or d_obs from the body)."""
+    """(theta_obs deg, d_obs units, seen) of one robot among its discs ``[(x, y, r), ...]`` through
+    :func:`perceive_scene` (the simulated range sensor, or d_obs from the body)."""
     discs = torch.tensor([list(o) for o in obstacles], dtype=torch.float64).reshape(1, -1, 3)
-    one = torch.tensor([x], dtype=torch.float64), torch.tensor([y], dtype=torch.float64)
-    pose = (*one, torch.tensor([theta], dtype=torch.float64))
-    p = perceive_scene(Scene(*pose, *one, Obstacles.from_discs(discs)), config)
-    return float(p.theta_obs[0]), float(p.d_obs[0]), bool(p.seen[0])
+    return _perceive_one(Obstacles.from_discs(discs), x, y, theta, config)

@@ -1,5 +1,6 @@
 """A numpy rasteriser for the environment's ``render_mode="rgb_array"`` (no matplotlib): obstacles as grey
-discs, the path so far in blue, the target as a red square and the robot as a black dot with a heading tick."""
+discs, walls and polygon edges as dark grey lines, the path so far in blue, the target as a red square and the
+robot as a black dot with a heading tick."""
 
 from __future__ import annotations
 
@@ -18,10 +19,13 @@ def rasterise(
     goal: tuple[float, float],
     path: Sequence[tuple[float, float]] = (),
     size: int = SIZE,
+    segments: Sequence[tuple[float, float, float, float]] = (),
 ) -> np.ndarray:
     """An ``(size, size, 3)`` uint8 RGB image of the scene, x to the right, y up, equal scales."""
     xs = [pose[0], goal[0], *(p[0] for p in path)] + [o[0] + s * o[2] for o in obstacles for s in (-1, 1)]
     ys = [pose[1], goal[1], *(p[1] for p in path)] + [o[1] + s * o[2] for o in obstacles for s in (-1, 1)]
+    xs += [e for g in segments for e in (g[0], g[2])]
+    ys += [e for g in segments for e in (g[1], g[3])]
     x0, y0 = min(xs) - MARGIN, min(ys) - MARGIN
     span = max(max(xs) - x0, max(ys) - y0) + MARGIN
     scale = (size - 1) / span  # pixels per unit
@@ -39,6 +43,10 @@ def rasterise(
         i, j = pixel(x, y)
         img[max(i - radius, 0) : i + radius + 1, max(j - radius, 0) : j + radius + 1] = colour
 
+    for x0, y0, x1, y1 in segments:  # a dot every half pixel along each segment
+        n = int(math.hypot(x1 - x0, y1 - y0) * scale * 2) + 2
+        for t in np.linspace(0.0, 1.0, n):
+            dot(x0 + t * (x1 - x0), y0 + t * (y1 - y0), 0, (90, 90, 90))
     for x, y in path:
         dot(x, y, 0, (31, 119, 180))
     dot(goal[0], goal[1], 4, (214, 39, 40))
