@@ -52,6 +52,8 @@ from neurofuzzy.world.simulator import Outcome
 
 gym = require("gymnasium", "envs", "the Gymnasium environment")
 
+_NAMES = np.array(OUTCOME_NAMES)
+
 
 class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
     """N robots at once on the batched simulator's tensors (float64, CPU), with same-step autoreset.
@@ -182,7 +184,7 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
             outcome = torch.where(collision, Outcome.COLLISION, torch.where(goal, Outcome.GOAL, Outcome.TIMEOUT))
             infos["final_obs"] = obs.copy()
             infos["final_info"] = {
-                "outcome": np.array([OUTCOME_NAMES[int(o)] for o in outcome]),
+                "outcome": _NAMES[outcome.numpy()],  # (iterating over the tensor cost ~2 ms at N = 1000)
                 "steps": self.steps.numpy().copy(),
                 "min_clearance": self.min_clearance.numpy().copy(),
             }
