@@ -96,7 +96,7 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
         self._generator: torch.Generator | None = None
 
     def _draw(self, which: torch.Tensor) -> None:
-        """New scenarios for the robots in ``which`` (bool ``(N,)``)."""
+        """New scenarios for the robots in ``which`` (bool ``(N,)``): their starts, targets and worlds."""
         n = int(which.sum())
         if n == 0:
             return
@@ -105,15 +105,17 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
         self.index[which] = pick
         self.x[which], self.y[which] = s.start_x[pick], s.start_y[pick]
         self.theta[which] = wrap_angle(s.start_theta[pick])
+        self.goal_x[which], self.goal_y[which] = s.goal_x[pick], s.goal_y[pick]
         self.steps[which] = 0
+        for mine, every in zip(self._robot_world, self._world, strict=True):  # (gathered once, not every step)
+            mine[which] = every[pick]
 
     def _scene(self, rows: torch.Tensor | None = None) -> Scene:
         """The scene of every robot, or of the robots ``rows`` (int64)."""
-        s, i = self.suite, self.index
-        x, y, theta = self.x, self.y, self.theta
-        if rows is not None:
-            i, x, y, theta = i[rows], x[rows], y[rows], theta[rows]
-        return Scene(x, y, theta, s.goal_x[i], s.goal_y[i], self._world.select(i))
+        if rows is None:
+            return Scene(self.x, self.y, self.theta, self.goal_x, self.goal_y, self._robot_world)
+        return Scene(self.x[rows], self.y[rows], self.theta[rows], self.goal_x[rows], self.goal_y[rows],
+                     self._robot_world.select(rows))  # fmt: skip
 
     def _observe(self, scene: Scene) -> tuple[np.ndarray, tuple[Perception, torch.Tensor, torch.Tensor]]:
         p = perceive_scene(scene, self.config, self._generator)
@@ -146,8 +148,9 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
         super().reset(seed=seed)
         n = self.num_envs
         self.index = torch.zeros(n, dtype=torch.long)
-        self.x, self.y, self.theta = (torch.zeros(n, dtype=torch.float64) for _ in range(3))
+        self.x, self.y, self.theta, self.goal_x, self.goal_y = (torch.zeros(n, dtype=torch.float64) for _ in range(5))
         self.steps = torch.zeros(n, dtype=torch.long)
+        self._robot_world = self._world.select(self.index).columnar()  # every robot's world, (N, ...)
         self._draw(torch.ones(n, dtype=torch.bool))
         self._generator = scan_generator(self.np_random, self.config)
         return self._start(torch.arange(n)), {}
