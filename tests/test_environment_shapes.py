@@ -7,6 +7,7 @@ from dataclasses import replace
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch
 from shapely import wkt
 from shapely.geometry import LineString, Point, Polygon
 
@@ -283,3 +284,27 @@ def test_the_disc_only_vector_env_gives_what_it_gave_before_shapes():
             assert env.index.tolist() == want["index"] and env.steps.tolist() == want["steps"]
             np.testing.assert_allclose(obs[:, 1], np.asarray(want["d_obs"], dtype=np.float32), rtol=1e-6)
     assert ends == BEFORE_ENDS
+
+
+@pytest.mark.parametrize("radius", [0.0, 0.4])
+def test_the_body_sweep_skipped_far_from_obstacles_misses_no_hit(rooms, radius):
+    from neurofuzzy.envs.physics import clearance_at, swept_hits
+    from neurofuzzy.world.body import swept_body_hits
+    from neurofuzzy.world.kinematics import integrate
+
+    config = replace(CAR, robot_radius=radius)
+    g = torch.Generator().manual_seed(0)
+    n = 4000
+    world = rooms.obstacles().select(torch.randint(len(rooms), (n,), generator=g))
+    seg = world.segments[torch.arange(n), torch.randint(world.segments.shape[1], (n,), generator=g)]
+    t = torch.rand(n, generator=g, dtype=torch.float64)
+    x0 = seg[:, 0] + t * (seg[:, 2] - seg[:, 0]) + 6 * torch.rand(n, generator=g, dtype=torch.float64) - 3
+    y0 = seg[:, 1] + t * (seg[:, 3] - seg[:, 1]) + 6 * torch.rand(n, generator=g, dtype=torch.float64) - 3
+    theta0 = 2 * math.pi * torch.rand(n, generator=g, dtype=torch.float64)
+    phi = (2 * torch.rand(n, generator=g, dtype=torch.float64) - 1) * config.phi_max
+    x, y, theta = integrate(x0, y0, theta0, phi, config)
+    now = clearance_at(world, x, y, theta, config)
+    every = swept_body_hits(world, (x0, y0), x, y, theta, config)
+    gated = swept_hits(world, (x0, y0), x, y, theta, config, now, clearance_at(world, x0, y0, theta0, config))
+    assert torch.equal(gated, every)
+    assert int(every.sum()) > 100 and int((every & (now > 0)).sum()) > 0  # hits, some only on the way

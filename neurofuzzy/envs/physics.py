@@ -4,13 +4,16 @@ The checks are the simulator's (:class:`neurofuzzy.world.simulator.BatchRobots`)
 of :mod:`neurofuzzy.world.obstacles` and :mod:`neurofuzzy.world.body`: the clearance is the rectangle's
 (:func:`~neurofuzzy.world.body.body_clearance`) when ``config.length > 0``, else the reference point's
 (:func:`~neurofuzzy.world.obstacles.clearance`), minus ``robot_radius``; a collision is a clearance below 0 at the
-new pose or a touch on the way there: the body's sweep (:func:`~neurofuzzy.world.body.swept_body_hits`), or the
-step's chord (:func:`~neurofuzzy.world.obstacles.chord_hits`, widened by ``robot_radius``) for the robots within
-half a step of an obstacle at either end (a chord that meets one passes that close to an end). Poses ``(R,)``,
-units and rad; device and dtype follow them.
+new pose or a touch on the way there: the body's sweep (:func:`~neurofuzzy.world.body.swept_body_hits`) for the
+robots within a step of an obstacle at the new pose (farther, the sweep touches nothing), or the step's chord
+(:func:`~neurofuzzy.world.obstacles.chord_hits`, widened by ``robot_radius``) for the robots within half a step
+of an obstacle at either end (a chord that meets one passes that close to an end), as the simulator does.
+Poses ``(R,)``, units and rad; device and dtype follow them.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import torch
@@ -42,14 +45,21 @@ def swept_hits(
 ) -> torch.Tensor:
     """``(R,)`` bool: the robot touched an obstacle on its way from ``before`` (the previous positions) to the pose;
     ``clearance`` and ``previous`` are :func:`clearance_at` at the two ends."""
+    step = config.speed * config.dt  # the chord's length is at most the arc's
     if config.has_body:
-        return swept_body_hits(world, before, x, y, theta, config)
-    near = torch.minimum(previous, clearance) <= 0.5 * config.speed * config.dt
+        # The sweep is the body at the new pose (its box widened by robot_radius, square corners) swept back by
+        # the step: farther than the step (and the corners' r (sqrt 2 - 1)) from the body, nothing is touched.
+        near = clearance <= step + config.robot_radius * (math.sqrt(2.0) - 1.0) + 1e-9
+    else:
+        near = torch.minimum(previous, clearance) <= 0.5 * step
     hit = torch.zeros_like(near)
     if bool(near.any()):
         rows = torch.nonzero(near).flatten()
-        hit[rows] = chord_hits(world.select(rows), before[0][rows], before[1][rows], x[rows], y[rows],
-                               config.robot_radius)  # fmt: skip
+        world, bx, by = world.select(rows), before[0][rows], before[1][rows]
+        if config.has_body:
+            hit[rows] = swept_body_hits(world, (bx, by), x[rows], y[rows], theta[rows], config)
+        else:
+            hit[rows] = chord_hits(world, bx, by, x[rows], y[rows], config.robot_radius)
     return hit
 
 
