@@ -14,7 +14,8 @@ clearance (:mod:`neurofuzzy.envs.physics`) and the same termination, whose outco
 ``obstacles`` column, :meth:`~neurofuzzy.world.scenarios.Scenarios.obstacles`). The one robot steps on plain
 Python floats (microseconds a step) among discs with the default robot (exact geometry, a point or the disc of
 ``robot_radius``); among shapes, with a rectangular body (``RobotConfig.length`` > 0), ``perception="scan"`` or
-``d_obs_from="body"`` it steps on one-robot tensors through the simulator's functions (about 0.3 ms a step).
+``d_obs_from="body"`` it steps on one-robot tensors through the simulator's functions (about 1.5 ms a step among
+rooms, 3 ms with the scan, 7 ms with the body; docs/environment.md).
 
 **Observation** ``Box(5,)`` float32
 

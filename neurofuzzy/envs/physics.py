@@ -7,7 +7,7 @@ of :mod:`neurofuzzy.world.obstacles` and :mod:`neurofuzzy.world.body`: the clear
 new pose or a touch on the way there: the body's sweep (:func:`~neurofuzzy.world.body.swept_body_hits`) for the
 robots within a step of an obstacle at the new pose (farther, the sweep touches nothing), or the step's chord
 (:func:`~neurofuzzy.world.obstacles.chord_hits`, widened by ``robot_radius``) for the robots within half a step
-of an obstacle at either end (a chord that meets one passes that close to an end), as the simulator does.
+of an obstacle at either end (a chord that meets one passes that close to an end), as the simulator checks it.
 Poses ``(R,)``, units and rad; device and dtype follow them.
 """
 
