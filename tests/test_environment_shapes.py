@@ -308,3 +308,20 @@ def test_the_body_sweep_skipped_far_from_obstacles_misses_no_hit(rooms, radius):
     gated = swept_hits(world, (x0, y0), x, y, theta, config, now, clearance_at(world, x0, y0, theta0, config))
     assert torch.equal(gated, every)
     assert int(every.sum()) > 100 and int((every & (now > 0)).sum()) > 0  # hits, some only on the way
+
+
+@pytest.mark.parametrize("beyond_goal", ["repel", "ignore"])
+def test_an_obstacle_beyond_the_target_repels_unless_ignored(beyond_goal):
+    from neurofuzzy.world.scenarios import Scenarios
+
+    t = lambda *v: torch.tensor(v, dtype=torch.float64)  # noqa: E731
+    # heading at the target 5 units ahead, a disc 10 units ahead (its surface 9 away): beyond the target
+    suite = Scenarios(t(0.0), t(0.0), t(0.0), t(5.0), t(0.0), t(10.0), t(0.0), t(1.0), ids=["beyond"])
+    config = RobotConfig(beyond_goal=beyond_goal)
+    vec = ObstacleAvoidanceVectorEnv(1, suite, config=config)
+    one = ObstacleAvoidanceEnv(suite, config=config)
+    vec.reset(seed=0), one.reset(seed=0)
+    a, b = vec.step(np.full((1, 1), 60.0))[0][0], one.step(np.array([60.0]))[0]
+    np.testing.assert_allclose(a, b, atol=1e-5, rtol=0)
+    turned = abs(float(a[3])) > 0.5  # alpha_att (deg) after one step
+    assert a[2] == 1.0 and turned == (beyond_goal == "repel")

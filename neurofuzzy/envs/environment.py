@@ -44,7 +44,8 @@ action_type      unit   range          meaning
 ===============  =====  =============  ==========================================================================
 ``"theta_rep"``  deg    [-135, 135]    the repulsive angle (positive = turn clockwise), composed with the
   (default)                            attraction by the paper's law (docs/design.md §3); ignored (0) when no
-                                       obstacle is in view, exactly as in the simulator
+                                       obstacle is in view (or, with ``beyond_goal="ignore"``, what is seen
+                                       lies beyond the target), exactly as in the simulator
 ``"steering"``   rad    +-phi_max      the steering angle phi itself (positive = left), clipped
 ===============  =====  =============  ==========================================================================
 
@@ -278,7 +279,8 @@ class ObstacleAvoidanceEnv(gym.Env):
         c = self.config
         a = float(checked_actions(action, None, self.action_type)[0])
         if self.action_type == "theta_rep":
-            theta_rep = min(max(a, -THETA_REP_LIMIT), THETA_REP_LIMIT) if self._seen else 0.0
+            repels = self._seen and (c.beyond_goal == "repel" or self._d_obs <= self._d_goal)  # (navigation.repelling)
+            theta_rep = min(max(a, -THETA_REP_LIMIT), THETA_REP_LIMIT) if repels else 0.0
             theta_or = wrap_float(self._theta_att - math.radians(theta_rep))
             phi = c.k_phi * wrap_float(theta_or - self.theta)
         else:

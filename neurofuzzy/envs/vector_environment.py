@@ -43,6 +43,7 @@ from neurofuzzy.world.navigation import (
     attraction_angle,
     compose,
     perceive_scene,
+    repelling,
     steer,
     wrap_angle,
 )
@@ -162,7 +163,8 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
         a = torch.from_numpy(checked_actions(actions, self.num_envs, self.action_type))
         p, att, d_before = self._last
         if self.action_type == "theta_rep":
-            theta_rep = torch.where(p.seen, a.clamp(-THETA_REP_LIMIT, THETA_REP_LIMIT), 0.0)
+            repels = repelling(p.seen, p.d_obs, self.x, self.y, self.goal_x, self.goal_y, c)
+            theta_rep = torch.where(repels, a.clamp(-THETA_REP_LIMIT, THETA_REP_LIMIT), 0.0)
             phi = steer(compose(att, theta_rep), self.theta, c)
         else:
             phi = a.clamp(-c.phi_max, c.phi_max)
