@@ -325,3 +325,11 @@ def test_an_obstacle_beyond_the_target_repels_unless_ignored(beyond_goal):
     np.testing.assert_allclose(a, b, atol=1e-5, rtol=0)
     turned = abs(float(a[3])) > 0.5  # alpha_att (deg) after one step
     assert a[2] == 1.0 and turned == (beyond_goal == "repel")
+
+
+def test_the_one_robot_env_with_shapes_a_body_and_a_noisy_scan_passes_gymnasiums_checker():
+    from gymnasium.utils.env_checker import check_env
+
+    env = ObstacleAvoidanceEnv(SCENARIO_DIR / "rooms-train.csv", config=replace(NOISY, length=2.6, width=1.2,
+                               rear_overhang=0.3), render_mode="rgb_array")  # fmt: skip
+    check_env(env, skip_render_check=False)  # reset(seed=...) determinism included
