@@ -4,7 +4,8 @@
 :class:`~neurofuzzy.envs.environment.ObstacleAvoidanceEnv` (tables there), batched: observations ``(N, 5)``,
 actions ``(N, 1)``, rewards and flags ``(N,)``. Each robot's world is its scenario's whole
 :class:`~neurofuzzy.world.obstacles.Obstacles` (discs, and the walls and polygon edges of the scenario CSV's WKT
-``obstacles`` column), gathered per step for the robots' scenarios: no Python loop over robots. Perception is
+``obstacles`` column), gathered for a robot when its scenario is drawn; every step works on all N robots at
+once, with no Python loop over them. Perception is
 :func:`~neurofuzzy.world.navigation.perceive_scene` (exact geometry, or the simulated range sensor with
 ``config.perception == "scan"``, from the reference point or the body with ``config.d_obs_from``), collision and
 clearance those of the simulator (:mod:`neurofuzzy.envs.physics`: the rectangle of ``config.length`` / ``width`` /
