@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="d_obs from the law's point and/or from the car's body (each controller driven with each; "
                     "default: reference)")  # fmt: skip
     ap.add_argument("--beyond-goal", choices=("ignore", "repel"), default="ignore",
-                    help="obstacles seen farther than the goal: ignored (default) or repel (the paper's law)")  # fmt: skip
+                    help="obstacles farther than the goal: ignored (default) or repel (the paper's law)")  # fmt: skip
     ap.add_argument("--json", help="write the summaries here")
     ap.add_argument("--csv", help="write one row per world and controller here")
     ap.add_argument("--render", help="draw the default (else paper) controller's drive in the first world of the "
