@@ -73,9 +73,10 @@ def main(argv: list[str] | None = None) -> int:
         controllers["default train.py"] = a.default
     if a.target:
         controllers["car+scan train.py"] = a.target
-    policies = {label: load_policy(spec, DEFAULT_CONFIG) for label, spec in controllers.items()}
+    law = replace(DEFAULT_CONFIG, beyond_goal=a.beyond_goal)  # a LawPolicy keeps the config it is made with
+    policies = {label: load_policy(spec, law) for label, spec in controllers.items()}
     if not a.no_expert:
-        policies["scripted expert"] = load_policy("expert", DEFAULT_CONFIG)
+        policies["scripted expert"] = load_policy("expert", law)
     car = Car(law_offset=a.law_offset)
     summaries, rows = [], []
     started = time.perf_counter()

@@ -189,3 +189,22 @@ def test_beyond_goal_ignore_drives_straight_past_a_wall_behind_the_goal(tmp_path
     repel_config = replace(short, beyond_goal="repel")
     repel = drive(path, LawPolicy(constant(60.0), repel_config), config=repel_config)
     assert repel.outcome != "goal"  # the wall, 7 behind the goal and in range, turns the car off it
+
+
+def test_cli_and_bench_drive_under_the_law_they_are_given(tmp_path):
+    from neurofuzzy.fuzzy.controller_writer import save_controller
+    from neurofuzzy.irsim.generate import wall
+
+    layer = paper_controller(dtype=torch.float64)
+    with torch.no_grad():
+        layer.singletons.fill_(60.0)  # every rule +60 degrees: the controller always answers +60
+    save_controller(layer, tmp_path / "turn60.json")
+    world = world_dict((0.0, 0.0, 0.0), (30.0, 0.0), [wall([(37.0, -20.0), (37.0, 20.0)])], Car())
+    path = write(tmp_path, "behind", world)
+    outcomes = {}
+    for law in ("ignore", "repel"):
+        out = tmp_path / f"{law}.csv"
+        assert main([str(path), "--controller", str(tmp_path / "turn60.json"), "--beyond-goal", law,
+                     "--csv", str(out)]) == 0  # fmt: skip
+        outcomes[law] = out.read_text().splitlines()[1].split(",")[2]
+    assert outcomes["ignore"] == "goal" and outcomes["repel"] != "goal"

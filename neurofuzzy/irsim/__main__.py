@@ -81,19 +81,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     from neurofuzzy.evaluate import INPUT_ERRORS
     from neurofuzzy.irsim.worlds import WorldFileError, world_paths
 
+    config = replace(DEFAULT_CONFIG, d_obs_from=a.d_obs_from, beyond_goal=a.beyond_goal)  # the law's and the sensor's
     try:
         from neurofuzzy.irsim.bridge import drive_many, load_policy
         from neurofuzzy.irsim.metrics import format_summaries, run_rows, summarise, write_rows_csv
 
         paths = world_paths(a.worlds)
         specs = a.controller or ["paper"]
-        policies = {s: load_policy(s, DEFAULT_CONFIG) for s in specs}
+        policies = {s: load_policy(s, config) for s in specs}
     except IrsimMissingError as e:
         return fail(str(e))
     except (WorldFileError, *INPUT_ERRORS) as e:
         return fail(str(e))
     record = bool(a.render or a.record_drives)
-    config = replace(DEFAULT_CONFIG, d_obs_from=a.d_obs_from, beyond_goal=a.beyond_goal)
     rows, summaries = [], []
     try:
         for i, (spec, policy) in enumerate(policies.items()):
