@@ -253,3 +253,21 @@ def test_cmaes_candidates_keep_singletons_within_135(terms):
     result = tuner.run()
     param.load(result.theta)
     assert float(layer.singletons.detach().abs().max()) <= 135.0 + 1e-9
+
+
+def test_the_safety_budget_counts_the_configured_rounds_when_the_rounds_stop_early():
+    from types import SimpleNamespace
+
+    from neurofuzzy.learn.run_phases import ClosedLoopPhases
+
+    def simulated(done: int, configured: int) -> int:
+        run = ClosedLoopPhases()
+        run.state = SimpleNamespace(rounds=[{}] * done, tuned=None)
+        run.cfg = SimpleNamespace(aggregation=SimpleNamespace(rounds=configured))
+        run.inputs = SimpleNamespace(validation_scenarios=[0] * 900, aggregation_scenarios=[0] * 324)
+        return run._simulated_runs()
+
+    full = 900 * (11 + 1) + 324 * 10  # 10 aggregation rounds done: round 0's fit, 10 refits, the start measured
+    assert simulated(11, 10) == full
+    assert simulated(5, 10) == full  # stopped after 4 rounds: the budget of the run's time target all the same
+    assert simulated(1, 0) == 900 * 2  # imitation only

@@ -112,11 +112,15 @@ class ClosedLoopPhases:
         )  # fmt: skip
 
     def _simulated_runs(self) -> int:
-        """Scenario runs (one robot, one scenario, to its end) the run has simulated: the validation suite per
-        round, the aggregation scenarios per aggregation, the tuning candidates and their validation."""
+        """Scenario runs (one robot, one scenario, to its end) a run of the configured rounds simulates: the
+        validation suite per round, the aggregation scenarios per aggregation, the tuning candidates and their
+        validation. Rounds that stopped early (no step taken) count as done: the safety budget follows the run's
+        time target, and such a run, whose rounds went wrong, is the one that needs it (the keyboard drives of
+        seed 1 stopped after 4 rounds and left the safety phase 2 generations)."""
         st, cfg = self.state, self.cfg
-        runs = len(self.inputs.validation_scenarios) * (len(st.rounds) + 1)  # + the start, measured "before"
-        runs += len(self.inputs.aggregation_scenarios) * (len(st.rounds) - 1)
+        rounds = max(len(st.rounds), cfg.aggregation.rounds + 1)  # round 0 (the first fit) and the aggregations
+        runs = len(self.inputs.validation_scenarios) * (rounds + 1)  # + the start, measured "before"
+        runs += len(self.inputs.aggregation_scenarios) * (rounds - 1)
         if st.tuned:
             n_tune = len(self.inputs.tuning_scenarios)
             per_generation = cfg.tune.population * (min(cfg.tune.subset, n_tune) or n_tune)
