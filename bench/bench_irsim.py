@@ -37,7 +37,8 @@ from neurofuzzy.irsim.conventions import Car
 from neurofuzzy.irsim.generate import KINDS, make_worlds
 from neurofuzzy.irsim.metrics import format_summaries, run_rows, summarise, write_rows_csv
 from neurofuzzy.irsim.worlds import write_worlds
-from neurofuzzy.world.navigation import DEFAULT_CONFIG
+from neurofuzzy.settings import add_setting_argument
+from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig
 
 #: The kinds the scripted expert can plan in.
 EXPERT_KINDS = ("open-circles",)
@@ -57,11 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-expert", action="store_true", help="leave the scripted expert out")
     ap.add_argument("--law-offset", type=float, default=0.0, help="law and LiDAR ahead of the rear axle, units")
     ap.add_argument("--lag", choices=("native", "compensate"), default="native")
-    ap.add_argument("--d-obs-from", nargs="+", choices=("reference", "body"), default=["reference"],
-                    help="d_obs from the law's point and/or from the car's body (each controller driven with each; "
-                    "default: reference)")  # fmt: skip
-    ap.add_argument("--beyond-goal", choices=("ignore", "repel"), default="ignore",
-                    help="obstacles farther than the goal: ignored (default) or repel (the paper's law)")  # fmt: skip
+    # each controller is driven with each --d-obs-from given
+    add_setting_argument(ap, RobotConfig, "d_obs_from", nargs="+", default=[DEFAULT_CONFIG.d_obs_from])
+    add_setting_argument(ap, RobotConfig, "beyond_goal")
     ap.add_argument("--json", help="write the summaries here")
     ap.add_argument("--csv", help="write one row per world and controller here")
     ap.add_argument("--render", help="draw the default (else paper) controller's drive in the first world of the "

@@ -332,6 +332,20 @@ def add_arguments(parser: argparse.ArgumentParser, cls: type) -> dict[str, Setti
     return by_dest
 
 
+def add_setting_argument(parser: argparse.ArgumentParser, cls: type, name: str, **overrides: Any) -> None:
+    """Offer one setting of the class ``cls`` (its field ``name``) on a command line of its own: its flag, choices
+    (or type), default and help, as :func:`add_arguments` states them; ``overrides`` replace argparse keywords
+    (``nargs`` and a list default, say)."""
+    s = find_setting(cls, owner=cls, name=name)
+    kw: dict[str, Any] = {"default": s.default,
+                          "help": f"{describe(s)} (default: {format_value(s.default)})".replace("%", "%%")}  # fmt: skip
+    if s.choices:
+        kw["choices"] = s.choices
+    else:
+        kw["type"] = s.base_type
+    parser.add_argument(s.flag, **{**kw, **overrides})
+
+
 def given_settings(namespace: argparse.Namespace, by_dest: Mapping[str, Setting]) -> dict[str, Any]:
     """``{dotted path: value}`` of the settings given on the command line (see :func:`add_arguments`)."""
     return {s.path: getattr(namespace, dest) for dest, s in by_dest.items() if hasattr(namespace, dest)}

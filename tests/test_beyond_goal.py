@@ -43,9 +43,9 @@ def test_repelling_compares_d_obs_with_the_goal_distance():
     seen = torch.tensor([True, True, True, False])
     d_obs = torch.tensor([4.0, 5.0, 6.0, 1.0], dtype=torch.float64)
     zero = torch.zeros(4, dtype=torch.float64)
-    goal_x, goal_y = zero + 3.0, zero + 4.0  # 5 units away
-    assert repelling(seen, d_obs, zero, zero, goal_x, goal_y, IGNORE).tolist() == [True, True, False, False]
-    assert repelling(seen, d_obs, zero, zero, goal_x, goal_y, REPEL).tolist() == seen.tolist()
+    d_goal = torch.hypot(zero + 3.0, zero + 4.0)  # 5 units away
+    assert repelling(seen, d_obs, d_goal, IGNORE).tolist() == [True, True, False, False]
+    assert repelling(seen, d_obs, d_goal, REPEL).tolist() == seen.tolist()
     assert DEFAULT_CONFIG.beyond_goal == "ignore"
 
 

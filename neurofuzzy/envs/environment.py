@@ -99,7 +99,7 @@ from neurofuzzy.envs.spaces import (
 from neurofuzzy.envs.vector_environment import ObstacleAvoidanceVectorEnv
 from neurofuzzy.extras import require
 from neurofuzzy.world.kinematics import integrate, wrap_float
-from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig, perceive_scene
+from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig, perceive_scene, repelling
 from neurofuzzy.world.obstacles import Obstacles
 from neurofuzzy.world.scenarios import Scenarios, generate_cluttered
 from neurofuzzy.world.scene import Scene
@@ -279,7 +279,7 @@ class ObstacleAvoidanceEnv(gym.Env):
         c = self.config
         a = float(checked_actions(action, None, self.action_type)[0])
         if self.action_type == "theta_rep":
-            repels = self._seen and (c.beyond_goal == "repel" or self._d_obs <= self._d_goal)  # (navigation.repelling)
+            repels = repelling(self._seen, self._d_obs, self._d_goal, c)
             theta_rep = min(max(a, -THETA_REP_LIMIT), THETA_REP_LIMIT) if repels else 0.0
             theta_or = wrap_float(self._theta_att - math.radians(theta_rep))
             phi = c.k_phi * wrap_float(theta_or - self.theta)

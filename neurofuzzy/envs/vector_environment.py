@@ -164,7 +164,7 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
         a = torch.from_numpy(checked_actions(actions, self.num_envs, self.action_type))
         p, att, d_before = self._last
         if self.action_type == "theta_rep":
-            repels = repelling(p.seen, p.d_obs, self.x, self.y, self.goal_x, self.goal_y, c)
+            repels = repelling(p.seen, p.d_obs, d_before, c)  # d_before: the goal distance it was observed at
             theta_rep = torch.where(repels, a.clamp(-THETA_REP_LIMIT, THETA_REP_LIMIT), 0.0)
             phi = steer(compose(att, theta_rep), self.theta, c)
         else:

@@ -22,7 +22,8 @@ from pathlib import Path
 from neurofuzzy.irsim import IrsimMissingError
 from neurofuzzy.irsim.conventions import LAG_MODES
 from neurofuzzy.safe_paths import confined_path, unique_file_names
-from neurofuzzy.world.navigation import DEFAULT_CONFIG
+from neurofuzzy.settings import add_setting_argument
+from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig
 
 PROG = "neurofuzzy.irsim"
 
@@ -52,18 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="UNITS",
         help="the law's point ahead of the rear axle (default: the world's, else 0)",
     )
-    ap.add_argument(
-        "--d-obs-from",
-        choices=("reference", "body"),
-        default="reference",
-        help="d_obs from the law's point, or from the robot's body in the world (0 = contact; default: %(default)s)",
-    )
-    ap.add_argument(
-        "--beyond-goal",
-        choices=("ignore", "repel"),
-        default="ignore",
-        help="obstacles seen farther than the goal are ignored or repel (the paper's law) (default: %(default)s)",
-    )
+    for name in ("d_obs_from", "beyond_goal"):  # the robot's settings, as train.py and evaluate.py offer them
+        add_setting_argument(ap, RobotConfig, name)
     ap.add_argument("--csv", metavar="OUT", help="write one row per world and controller here (atomically)")
     ap.add_argument("--render", metavar="OUT", help="draw the first world's drive (.gif or .png)")
     ap.add_argument("--record-drives", metavar="DIR", help="write the first controller's runs as drive files here")

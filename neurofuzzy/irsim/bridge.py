@@ -90,7 +90,8 @@ class LawPolicy:
         p = obs.perception
         with torch.no_grad():
             raw = self.controller(torch.stack([p.theta_obs, p.d_obs], dim=-1)).reshape(-1).to(DTYPE)
-        active = repelling(p.seen, p.d_obs, obs.x, obs.y, obs.goal_x, obs.goal_y, self.config)
+        d_goal = torch.hypot(obs.goal_x - obs.x, obs.goal_y - obs.y)
+        active = repelling(p.seen, p.d_obs, d_goal, self.config)
         theta_rep = torch.where(active, raw, torch.zeros_like(raw))
         theta_or = compose(attraction_angle(obs.x, obs.y, obs.goal_x, obs.goal_y), theta_rep)
         return steer(theta_or, obs.theta, self.config), theta_rep

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from neurofuzzy.irsim.conventions import DEFAULT_CAR, Car
-from neurofuzzy.irsim.worlds import WORLD_FRAME, circle, world_dict, write_worlds
+from neurofuzzy.irsim.worlds import circle, polygon, wall, world_dict, write_worlds
 from neurofuzzy.world.navigation import DEFAULT_CONFIG, RobotConfig
 
 KINDS = ("open-circles", "open", "rooms", "corridors", "moving")
@@ -45,19 +45,6 @@ TRIES = 200
 #: An obstacle's surface is at least this far from the start's rear axle, units: the car's nose (2.3 ahead) plus
 #: its turning radius (3.46) and some room; closer, no controller could turn away in time.
 START_CLEARANCE = 10.0
-
-
-def polygon(vertices: Sequence[Sequence[float]]) -> dict[str, Any]:
-    """IR-SIM's static polygon obstacle, its vertices in world coordinates (an explicit ``state`` of zeros: IR-SIM's
-    default would move it by (1, 1))."""
-    return {"shape": {"name": "polygon", "vertices": [[float(x), float(y)] for x, y in vertices]},
-            "state": list(WORLD_FRAME)}
-
-
-def wall(points: Sequence[Sequence[float]]) -> dict[str, Any]:
-    """IR-SIM's static ``linestring`` obstacle (a wall through the points, world coordinates, as :func:`polygon`)."""
-    return {"shape": {"name": "linestring", "vertices": [[float(x), float(y)] for x, y in points]},
-            "state": list(WORLD_FRAME)}
 
 
 def _convex(rng: np.random.Generator, x: float, y: float, s: float) -> dict[str, Any]:

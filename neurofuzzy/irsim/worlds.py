@@ -95,6 +95,19 @@ def circle(x: float, y: float, r: float) -> dict[str, Any]:
     return {"shape": {"name": "circle", "radius": float(r)}, "state": [float(x), float(y), 0.0]}
 
 
+def polygon(vertices: Sequence[Sequence[float]]) -> dict[str, Any]:
+    """IR-SIM's static polygon obstacle, its vertices in world coordinates (an explicit ``state`` of zeros: IR-SIM's
+    default would move it by (1, 1))."""
+    return {"shape": {"name": "polygon", "vertices": [[float(x), float(y)] for x, y in vertices]},
+            "state": list(WORLD_FRAME)}  # fmt: skip
+
+
+def wall(points: Sequence[Sequence[float]]) -> dict[str, Any]:
+    """IR-SIM's static ``linestring`` obstacle (a wall through the points, world coordinates, as :func:`polygon`)."""
+    return {"shape": {"name": "linestring", "vertices": [[float(x), float(y)] for x, y in points]},
+            "state": list(WORLD_FRAME)}  # fmt: skip
+
+
 def scenario_worlds(
     scenarios: Scenarios, car: Car = DEFAULT_CAR, config: RobotConfig = DEFAULT_CONFIG
 ) -> list[dict[str, Any]]:
@@ -122,23 +135,24 @@ def _shape_entries(text: str, name: str) -> list[dict[str, Any]]:
         return []
     import shapely
 
-    entries: list[dict[str, Any]] = []
-    stack = [shapely.from_wkt(text)]
-    while stack:
-        g = stack.pop(0)
-        if g.is_empty:
-            continue
-        if hasattr(g, "geoms"):
-            stack = list(g.geoms) + stack
-        elif g.geom_type == "Polygon":
-            if g.interiors:
-                raise ValueError(f"scenario {name}: a polygon with a hole has no IR-SIM shape")
-            vertices = [[float(x), float(y)] for x, y in list(g.exterior.coords)[:-1]]
-            entries.append({"shape": {"name": "polygon", "vertices": vertices}, "state": list(WORLD_FRAME)})
-        else:  # LineString, LinearRing: a wall
-            points = [[float(x), float(y)] for x, y in g.coords]
-            entries.append({"shape": {"name": "linestring", "vertices": points}, "state": list(WORLD_FRAME)})
+    entries = []
+    for g in _parts(shapely.from_wkt(text)):
+        if g.geom_type != "Polygon":  # LineString, LinearRing: a wall
+            entries.append(wall(g.coords))
+        elif g.interiors:
+            raise ValueError(f"scenario {name}: a polygon with a hole has no IR-SIM shape")
+        else:
+            entries.append(polygon(list(g.exterior.coords)[:-1]))
     return entries
+
+
+def _parts(geometry):  # noqa: ANN001, ANN202 - shapely geometries in, an iterator of single ones out
+    """The non-empty single geometries of a (multi-part, collection, nested) shapely geometry, in order."""
+    if hasattr(geometry, "geoms"):
+        for part in geometry.geoms:
+            yield from _parts(part)
+    elif not geometry.is_empty:
+        yield geometry
 
 
 def dump_world(world: dict[str, Any]) -> str:
@@ -185,7 +199,7 @@ def world_paths(paths: Iterable[str | os.PathLike]) -> list[Path]:
 def _pose(o: dict[str, Any]) -> tuple[float, float, float]:
     """An IR-SIM object's ``state`` as (x, y, theta), the frame its shape is given in (IR-SIM's default when absent)."""
     state = [float(v) for v in (o.get("state") or IRSIM_DEFAULT_STATE)]
-    return (*(state + [0.0, 0.0, 0.0])[:3],)
+    return tuple((state + [0.0, 0.0, 0.0])[:3])
 
 
 def _placed(points: Sequence[Sequence[float]], pose: tuple[float, float, float]) -> list[tuple[float, float]]:

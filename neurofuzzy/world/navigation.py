@@ -306,19 +306,18 @@ def perceive_scene(scene: Scene, config: RobotConfig, generator: torch.Generator
 
 
 def repelling(
-    seen: torch.Tensor, d_obs: torch.Tensor, x: torch.Tensor, y: torch.Tensor, goal_x: torch.Tensor,
-    goal_y: torch.Tensor, config: RobotConfig,
-) -> torch.Tensor:  # fmt: skip
-    """Where the repulsive angle applies, bool ``(R,)``: an obstacle is seen and, with ``config.beyond_goal ==
-    "ignore"`` (the default), it is no farther (``d_obs``, units) than the target is from the reference point
-    ``(x, y)``; ``"repel"`` is the paper's law.
+    seen: torch.Tensor | bool, d_obs: torch.Tensor | float, d_goal: torch.Tensor | float, config: RobotConfig
+) -> torch.Tensor | bool:
+    """Where the repulsive angle applies, bool ``(R,)`` (or one Python bool for floats): an obstacle is seen and,
+    with ``config.beyond_goal == "ignore"`` (the default), it is no farther (``d_obs``, units) than the target is
+    from the reference point (``d_goal``, units); ``"repel"`` is the paper's law.
 
     Why not the paper's law by default: with it a surface just beyond the target (a room's far wall, a disc past
     the goal) repels the robot in its last metres, it misses the target's tolerance, and a car that cannot turn
     inside its turning circle then circles the target (a timeout) or drives into that wall."""
     if config.beyond_goal == "repel":
         return seen
-    return seen & (d_obs <= torch.hypot(goal_x - x, goal_y - y))
+    return seen & (d_obs <= d_goal)
 
 
 def attraction_angle(x: torch.Tensor, y: torch.Tensor, goal_x: torch.Tensor, goal_y: torch.Tensor) -> torch.Tensor:
@@ -407,7 +406,8 @@ def command_scene(
     with torch.no_grad():
         raw = controller(inputs)
     raw = raw.reshape(-1).to(dtype=x.dtype, device=x.device)  # (R,)
-    theta_rep = torch.where(repelling(p.seen, p.d_obs, x, y, goal_x, goal_y, config), raw, 0.0)
+    d_goal = torch.hypot(goal_x - x, goal_y - y)
+    theta_rep = torch.where(repelling(p.seen, p.d_obs, d_goal, config), raw, 0.0)
     theta_att = attraction_angle(x, y, goal_x, goal_y)
     theta_or = compose(theta_att, theta_rep)
     phi = steer(theta_or, theta, config)
