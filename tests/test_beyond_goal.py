@@ -61,3 +61,13 @@ def test_a_wall_behind_the_goal_no_longer_turns_the_car_away_from_it(tmp_path):
     assert int(ignore.outcome[0]) == Outcome.GOAL
     assert math.isclose(float(ignore.path_length[0]), 29.0, abs_tol=0.2)  # straight: 30 less the 1-unit tolerance
     assert int(repel.outcome[0]) != Outcome.GOAL
+
+
+def test_a_run_saved_before_the_option_resumes_under_the_papers_law():
+    from neurofuzzy.learn.config import RunConfig
+    from neurofuzzy.settings import from_dict, to_dict
+
+    saved = to_dict(RunConfig())
+    del saved["robot"]["beyond_goal"]  # a config.json written before the option existed
+    assert from_dict(RunConfig, saved).robot.beyond_goal == "repel"
+    assert RunConfig().robot.beyond_goal == "ignore"

@@ -82,7 +82,7 @@ class RobotConfig:
     beyond_goal: Literal["ignore", "repel"] = setting(
         "ignore", "obstacles seen farther than the target (d_obs > the reference point's distance to it): ignore "
         "(no repulsion from what lies beyond the target, such as the wall behind a goal) or repel (the paper's "
-        "law: whatever is in view repels; docs/simulation.md)", flag="--beyond-goal")  # fmt: skip
+        "law: whatever is in view repels; docs/simulation.md)", flag="--beyond-goal", legacy="repel")  # fmt: skip
     scan_beams: int = setting(181, "beams of the simulated scan, evenly spaced over --scan-fov-deg", "beams",
                               flag="--scan-beams", minimum=2, applies=_scanning,
                               applies_text="--perception scan")  # fmt: skip
