@@ -44,6 +44,10 @@ def _scanning(cfg: RobotConfig) -> bool:
     return cfg.perception == "scan"
 
 
+def _planning(cfg: RobotConfig) -> bool:
+    return cfg.attractor == "plan"
+
+
 @dataclass(frozen=True)
 class RobotConfig:
     """Every constant of the robot and of the navigation law; each field's unit and meaning are in its
@@ -83,6 +87,23 @@ class RobotConfig:
         "ignore", "obstacles seen farther than the target (d_obs > the reference point's distance to it): ignore "
         "(no repulsion from what lies beyond the target, such as the wall behind a goal) or repel (the paper's "
         "law: whatever is in view repels; docs/simulation.md)", flag="--beyond-goal", legacy="repel")  # fmt: skip
+    attractor: Literal["goal", "plan"] = setting(
+        "goal", "what the law is attracted to: goal (the target's bearing, the paper's law) or plan (a lookahead "
+        "point on the shortest path the visibility-graph planner finds round the obstacles; the fuzzy controller "
+        "still repels from the nearest one in view; docs/planning.md)", flag="--attractor")  # fmt: skip
+    plan_margin: float = setting(2.0, "clearance the plan keeps from every surface, on top of the disc that "
+                                 "covers the body", "units", flag="--plan-margin", minimum=0, applies=_planning,
+                                 applies_text="--attractor plan")  # fmt: skip
+    plan_lookahead: float = setting(6.0, "how far along the path ahead of the robot its target is", "units",
+                                    flag="--plan-lookahead", exclusive_minimum=0, applies=_planning,
+                                    applies_text="--attractor plan")  # fmt: skip
+    plan_replan_distance: float = setting(3.0, "a robot farther than this from its path is planned again from "
+                                          "where it is", "units", flag="--plan-replan-distance",
+                                          exclusive_minimum=0, applies=_planning,
+                                          applies_text="--attractor plan")  # fmt: skip
+    plan_every: int = setting(0, "also plan every running robot again every this many steps (0: only when it "
+                              "strays)", "steps", flag="--plan-every", minimum=0, applies=_planning,
+                              applies_text="--attractor plan")  # fmt: skip
     scan_beams: int = setting(181, "beams of the simulated scan, evenly spaced over --scan-fov-deg", "beams",
                               flag="--scan-beams", minimum=2, applies=_scanning,
                               applies_text="--perception scan")  # fmt: skip

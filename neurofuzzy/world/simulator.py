@@ -407,6 +407,13 @@ def _simulate(
     # scan (its noise draws depend on the batch), not for shapes (their world is rebuilt per batch), and only
     # for a controller (a steering policy may plan across robots).
     compacting = not record and controller is not None and config.perception != "scan" and not scenarios.needs_world
+    # --attractor plan: the law's target is a lookahead point on each robot's planned path (its state: no
+    # compaction either).
+    attractor = None
+    if controller is not None and config.attractor == "plan":
+        from neurofuzzy.world.attractor import PlanAttractor
+
+        attractor, compacting = PlanAttractor(scenarios, config), False
     rows_of: torch.Tensor | None = None  # original row of each robot of the current batch (None: all, in order)
     final = robots  # the full batch, whose fields collect the ended robots' summaries
     if compacting:
@@ -414,6 +421,9 @@ def _simulate(
 
     def policy(st: RobotState) -> tuple[torch.Tensor, ...]:
         if controller is not None:
+            if attractor is not None:  # the law steers to the carrot; termination still looks at the goal
+                tx, ty = attractor.target(st.x, st.y, robots.active)
+                st = st._replace(goal_x=tx, goal_y=ty)
             cmd = command_scene(controller, st, config, robots.generator)
             return cmd.phi, cmd.theta_obs, cmd.d_obs, cmd.theta_rep, cmd.seen
         phi = torch.as_tensor(steering(st), dtype=st.x.dtype, device=st.x.device).reshape(st.x.shape)

@@ -130,9 +130,25 @@ def _blocked_ends(circles: torch.Tensor, world: ShapeWorld, delta: float) -> tup
     return ci, torch.remainder(torch.where(lo_free, lo, hi), TWO_PI)
 
 
-def _build_one(goal: torch.Tensor, world: ShapeWorld, delta: float) -> tuple[torch.Tensor, ...]:
+class _Nodes(NamedTuple):
+    """One world's graph nodes as the path tracer reads them (numpy, float64): node n lies on circle
+    ``circle[n]`` (lane ``lane[n]``: 0 counter-clockwise, 1 clockwise) at ``angle[n]`` rad; ``successor[n]`` is
+    the next node of its shortest path (the goal node's index, N, for the last leg; -1: no path); ``slot``
+    ``(C, 2, P)`` the node of each table slot (-1: padding)."""
+
+    circle: np.ndarray
+    lane: np.ndarray
+    angle: np.ndarray
+    successor: np.ndarray
+    slot: np.ndarray
+    circles: np.ndarray
+    goal: np.ndarray
+
+
+def _build_one(goal: torch.Tensor, world: ShapeWorld, delta: float) -> tuple:
     """The graph of one world (R = 1, float64 CPU): ``circles (C, 3)`` and per circle and lane the nodes'
-    ``angle, value, free_into`` ``(C, 2, P)`` with ``valid (C, 2, P)``."""
+    ``angle, value, free_into`` ``(C, 2, P)`` with ``valid (C, 2, P)``, and the :class:`_Nodes` the path
+    tracer follows."""
     circles = _circles(world, delta)
     C = circles.shape[0]
     dt, dev = circles.dtype, circles.device
@@ -203,7 +219,8 @@ def _build_one(goal: torch.Tensor, world: ShapeWorld, delta: float) -> tuple[tor
     graph = nx.DiGraph()
     graph.add_nodes_from(range(goal_node + 1))
     graph.add_weighted_edges_from(edges)
-    dist = nx.single_source_dijkstra_path_length(graph, goal_node)
+    # The same Dijkstra as single_source_dijkstra_path_length (the same sums), keeping each node's successor.
+    nearer, dist = nx.dijkstra_predecessor_and_distance(graph, goal_node)
     value = torch.tensor([dist.get(n, math.inf) for n in range(goal_node)], dtype=dt, device=dev)
     # free_into[v]: the arc from v's predecessor to v is free (the arc an arrival before v runs along).
     free_into = torch.zeros(goal_node, dtype=torch.bool, device=dev)
@@ -222,8 +239,14 @@ def _build_one(goal: torch.Tensor, world: ShapeWorld, delta: float) -> tuple[tor
     value_t[gidx, slot] = value[srt]
     free_t[gidx, slot] = free_into[srt]
     valid_t[gidx, slot] = True
+    node_t = torch.full((2 * C, P), -1, dtype=torch.long, device=dev)
+    node_t[gidx, slot] = srt
     shape = (C, 2, P)
-    return circles, angle_t.reshape(shape), value_t.reshape(shape), free_t.reshape(shape), valid_t.reshape(shape)
+    nodes = _Nodes(nc.cpu().numpy(), nl.cpu().numpy(), na.cpu().numpy(),
+                   np.array([nearer[n][0] if nearer.get(n) else -1 for n in range(goal_node)], dtype=np.int64),
+                   node_t.reshape(shape).cpu().numpy(), circles.cpu().numpy(), goal.cpu().numpy())  # fmt: skip
+    return (circles, angle_t.reshape(shape), value_t.reshape(shape), free_t.reshape(shape), valid_t.reshape(shape),
+            nodes)  # fmt: skip
 
 
 def _pad(tensors: list[torch.Tensor], dims: tuple[int, ...], fill: float | bool) -> torch.Tensor:
@@ -254,7 +277,7 @@ class VisibilityGraph:
         g_clear = nearest_surface(goal64, cpu).clearance
         delta = torch.clamp(torch.minimum(infl, g_clear * (1 - 1e-6)), min=MIN_INFLATION)
         parts = [_build_one(goal64[r], cpu.select(torch.tensor([r])), float(delta[r])) for r in range(R)]
-        circles, angle, value, free, valid = (list(p) for p in zip(*parts, strict=True))
+        circles, angle, value, free, valid, self.nodes = (list(p) for p in zip(*parts, strict=True))
         self.circle_mask = _pad([torch.ones(c.shape[0], dtype=torch.bool) for c in circles], (0,), False).to(dev)
         self.circles = _pad(circles, (0,), 0.0).to(dev, dt)  # (R, C, 3)
         self.angle = _pad(angle, (0, 2), 0.0).to(dev, dt)  # (R, C, 2, P)
@@ -276,7 +299,34 @@ class VisibilityGraph:
         parts = [self._plan(point[i : i + per], rows_[i : i + per]) for i in range(0, point.shape[0], per)]
         return ShapePlan(*(torch.cat(f) for f in zip(*parts, strict=True)))
 
-    def _plan(self, p: torch.Tensor, rows: torch.Tensor) -> ShapePlan:
+    def paths(self, point: torch.Tensor, rows: torch.Tensor | None = None, spacing: float = 0.25) -> list:
+        """The shortest path itself from each of S points ``(S, 2)`` (in free space) to its goal, as ``(M, 2)``
+        float64 numpy points no more than ``spacing`` units apart along it (the point first, the goal last;
+        arcs round the inflated corners sampled too), or None where there is no path. ``rows`` as in
+        :meth:`plan`. The legs are :meth:`plan`'s; after the first the path follows each node's successor of
+        the Dijkstra tree."""
+        rows_ = torch.arange(point.shape[0], device=point.device) if rows is None else rows
+        out: list = []
+        C = self.circles.shape[1]
+        k = self.world.segments.shape[1] + self.world.discs.shape[1]
+        per = max(1, CHUNK // (2 * C * k + 1))
+        for i in range(0, point.shape[0], per):
+            p, r = point[i : i + per], rows_[i : i + per]
+            plan, best, nxt, end = self._plan(p, r, detail=True)
+            cols = (plan.length, plan.direct, best, nxt, end)
+            host = [t.detach().to("cpu", torch.float64 if t.is_floating_point() else t.dtype).numpy() for t in cols]
+            pts = p.detach().to("cpu", torch.float64).numpy()
+            for j, (length, direct, b, nx_, e) in enumerate(zip(*host, strict=True)):
+                nodes = self.nodes[int(r[j])]
+                if not np.isfinite(length):
+                    out.append(None)
+                elif direct:
+                    out.append(_sampled([("line", pts[j], nodes.goal)], spacing))
+                else:
+                    out.append(_trace(nodes, pts[j], int(b), int(nx_), e, spacing))
+        return out
+
+    def _plan(self, p: torch.Tensor, rows: torch.Tensor, detail: bool = False) -> ShapePlan | tuple:
         world = self.world.select(rows)
         circ, cmask, delta, goal = self.circles[rows], self.circle_mask[rows], self.delta[rows], self.goal[rows]
         lanes = torch.tensor([1.0, -1.0], dtype=p.dtype, device=p.device)
@@ -303,11 +353,17 @@ class VisibilityGraph:
         to_goal = goal - p
         straight = torch.linalg.vector_norm(to_goal, dim=-1)
         first = direction.reshape(S, 2 * C).gather(1, idx[:, None]).squeeze(1) if C else zero
-        return ShapePlan(
+        plan = ShapePlan(
             length=torch.where(direct, straight, best),
             direction=torch.where(direct, torch.atan2(to_goal[:, 1], to_goal[:, 0]), first),
             direct=direct,
         )
+        if not detail:
+            return plan
+        # The best leg's circle and lane (idx = 2 circle + lane), the table slot it reaches, its tangent point.
+        slot = nxt.reshape(S, 2 * C).gather(1, idx[:, None]).squeeze(1) if C else torch.zeros_like(rows)
+        point = end.reshape(S, 2 * C, 2)[torch.arange(S, device=p.device), idx] if C else p
+        return plan, idx, slot, point
 
 
 def shortest_path_lengths(
@@ -325,3 +381,61 @@ def shortest_path_lengths(
     infl = torch.minimum(torch.as_tensor(inflation, dtype=start.dtype, device=start.device).expand_as(s_clear),
                          s_clear * (1 - 1e-6))  # fmt: skip
     return VisibilityGraph(goal, world, infl).plan(start).length
+
+
+def _sampled(pieces: list, spacing: float) -> np.ndarray:
+    """Points along ``pieces`` — ``("line", a, b)`` or ``("arc", centre, radius, angle0, sweep)`` (rad, signed)
+    — at most ``spacing`` apart, each piece's start included and the last piece's end appended: ``(M, 2)``."""
+    out = []
+    for piece in pieces:
+        if piece[0] == "line":
+            a, b = piece[1], piece[2]
+            n = max(1, math.ceil(float(np.linalg.norm(b - a)) / spacing))
+            t = np.arange(n)[:, None] / n
+            out.append(a + t * (b - a))
+            last = b
+        else:
+            c, rad, a0, sweep = piece[1:]
+            n = max(1, math.ceil(abs(sweep) * rad / spacing))
+            ang = a0 + sweep * np.arange(n + 1) / n
+            pts = c + rad * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+            out.append(pts[:-1])
+            last = pts[-1]
+    out.append(np.asarray(last)[None])
+    return np.concatenate(out)
+
+
+def _trace(nodes: _Nodes, p: np.ndarray, best: int, slot: int, tangent: np.ndarray, spacing: float) -> np.ndarray:
+    """The path from ``p``: its first leg to ``tangent`` on circle ``best // 2`` (lane ``best % 2``), the arc
+    to the node at table ``slot``, then each node's successor to the goal (:func:`_sampled`)."""
+    goal_node = len(nodes.circle)
+    circle, lane = best // 2, best % 2
+
+    def point(n: int) -> np.ndarray:
+        c = nodes.circles[nodes.circle[n]]
+        return c[:2] + c[2] * np.array([math.cos(nodes.angle[n]), math.sin(nodes.angle[n])])
+
+    def arc(circle: int, lane: int, a0: float, a1: float) -> tuple:
+        s = 1.0 if lane == 0 else -1.0
+        c = nodes.circles[circle]
+        ahead = max(0.0, (s * (a1 - a0) + EPS_ANGLE) % TWO_PI - EPS_ANGLE)  # as the query measures it
+        return ("arc", c[:2], float(c[2]), a0, s * ahead)
+
+    c = nodes.circles[circle]
+    phi = math.atan2(tangent[1] - c[1], tangent[0] - c[0])
+    node = int(nodes.slot[circle, lane, slot])
+    pieces: list = [("line", p, tangent), arc(circle, lane, phi, float(nodes.angle[node]))]
+    for _ in range(goal_node + 1):  # a successor chain visits every node at most once
+        nxt = int(nodes.successor[node])
+        if nxt == goal_node:
+            pieces.append(("line", point(node), nodes.goal))
+            break
+        if nxt < 0:  # no longer on a path (cannot happen below a finite value; kept for safety)
+            break
+        if nodes.circle[nxt] == nodes.circle[node] and nodes.lane[nxt] == nodes.lane[node]:
+            pieces.append(arc(int(nodes.circle[node]), int(nodes.lane[node]), float(nodes.angle[node]),
+                              float(nodes.angle[nxt])))  # fmt: skip
+        else:
+            pieces.append(("line", point(node), point(nxt)))
+        node = nxt
+    return _sampled(pieces, spacing)
