@@ -133,3 +133,23 @@ def test_the_command_line_takes_the_attractor_and_refuses_plan_settings_without_
     assert [s.flag for s, _ in unused] == ["--plan-margin"]
     with pytest.raises(SystemExit):
         ap.parse_args(["--attractor", "door"])
+
+
+def test_aggregation_labels_are_the_experts_heading_relative_to_the_plans_target(tmp_path):
+    from neurofuzzy.world.expert import ScriptedExpert, label_trajectory
+
+    suite = _door(tmp_path)
+    run = run_controller(_straight, suite, PLAN, record=True)
+    tr = run.trajectory
+    assert tr.target_x is not None and run_controller(_straight, suite, replace(PLAN, attractor="goal"),
+                                                      record=True).trajectory.target_x is None  # fmt: skip
+    expert = ScriptedExpert(PLAN)
+    plan_labels = label_trajectory(expert, tr, suite, stride=5)
+    goal_labels = label_trajectory(expert, tr._replace(target_x=None, target_y=None), suite, stride=5)
+    assert len(plan_labels.targets) > 10
+    # theta_or = att_goal - rep_goal = att_target - rep_target (deg), so the labels differ by the bearings' angle
+    s, k = plan_labels.scenario, plan_labels.step
+    att_t = torch.atan2(tr.target_y[k, s] - tr.y[k, s], tr.target_x[k, s] - tr.x[k, s])
+    att_g = torch.atan2(suite.goal_y[s] - tr.y[k, s], suite.goal_x[s] - tr.x[k, s])
+    diff = plan_labels.targets[:, 0] - goal_labels.targets[:, 0] - torch.rad2deg(att_t - att_g)
+    assert torch.allclose(torch.remainder(diff + 180, 360) - 180, torch.zeros_like(diff), atol=1e-6)

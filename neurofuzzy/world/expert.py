@@ -57,6 +57,7 @@ from neurofuzzy.world.navigation import (
     RobotConfig,
     _deprecated,
     attraction_angle,
+    compose,
     deprecated_alias,
     steer,
     theta_rep_for_heading,
@@ -312,6 +313,10 @@ def label_trajectory(expert: ScriptedExpert, trajectory: Trajectory, scenarios: 
 
         pick, shaped = scripted_labels(expert.config, expert.margin, expert.recovery_gain, s, xs, ys, ths, scenario)
         labels = labels.index_put((pick.nonzero().flatten(),), shaped)
+    if tr.target_x is not None:  # --attractor plan: the label is the expert's heading relative to the law's target
+        theta_des = compose(attraction_angle(xs, ys, gx, gy), labels)
+        at = attraction_angle(xs, ys, tr.target_x[step, scenario], tr.target_y[step, scenario])
+        labels = theta_rep_for_heading(at, theta_des)
     inputs = torch.stack([tr.theta_obs[step, scenario], tr.d_obs[step, scenario]], dim=-1)  # (S, 2)
     return Labels(inputs, labels.unsqueeze(-1), scenario, step)
 

@@ -142,6 +142,8 @@ class Trajectory(NamedTuple):
     ``active``       bool   the robot was running at this row
     ``outcome``      --     int8 :class:`Outcome` at this pose: RUNNING until the row of the final
                             pose, then how the run ended
+    ``target_x, _y`` units  the law's target where it is not the goal (``--attractor plan``: the
+                            lookahead point on the plan), else None
     ===============  =====  =========================================================
     """
 
@@ -156,6 +158,10 @@ class Trajectory(NamedTuple):
     seen: torch.Tensor
     active: torch.Tensor
     outcome: torch.Tensor
+    # The law's target at each row where it is not the goal (``--attractor plan``: the lookahead point), units;
+    # None when it is the goal.
+    target_x: torch.Tensor | None = None
+    target_y: torch.Tensor | None = None
 
 
 class SimulationResult(NamedTuple):
@@ -425,6 +431,8 @@ def _simulate(
                 tx, ty = attractor.target(st.x, st.y, robots.active)
                 st = st._replace(goal_x=tx, goal_y=ty)
             cmd = command_scene(controller, st, config, robots.generator)
+            if attractor is not None and record:
+                return cmd.phi, cmd.theta_obs, cmd.d_obs, cmd.theta_rep, cmd.seen, tx, ty
             return cmd.phi, cmd.theta_obs, cmd.d_obs, cmd.theta_rep, cmd.seen
         phi = torch.as_tensor(steering(st), dtype=st.x.dtype, device=st.x.device).reshape(st.x.shape)
         phi = phi.clamp(-config.phi_max, config.phi_max)
@@ -448,14 +456,14 @@ def _simulate(
                 state = robots.state()
         out = policy(state)
         if record:
-            rows.append((state.x, state.y, state.theta, *out, robots.active, robots.outcome))
+            rows.append((state.x, state.y, state.theta, *out[:5], robots.active, robots.outcome, *out[5:]))
         state = robots.step(out[0])
         n += 1
 
     trajectory = None
     if record:
         out = policy(state)
-        rows.append((state.x, state.y, state.theta, *out, robots.active, robots.outcome))
+        rows.append((state.x, state.y, state.theta, *out[:5], robots.active, robots.outcome, *out[5:]))
         last = int(robots.steps.max()) if len(scenarios) else 0
         cols = [torch.stack(col)[: last + 1] for col in zip(*rows, strict=True)]  # each (T+1, R)
         t = torch.arange(last + 1, dtype=scenarios.start_x.dtype, device=scenarios.start_x.device) * config.dt
