@@ -158,8 +158,6 @@ class Trajectory(NamedTuple):
     seen: torch.Tensor
     active: torch.Tensor
     outcome: torch.Tensor
-    # The law's target at each row where it is not the goal (``--attractor plan``: the lookahead point), units;
-    # None when it is the goal.
     target_x: torch.Tensor | None = None
     target_y: torch.Tensor | None = None
 
@@ -413,9 +411,7 @@ def _simulate(
     # scan (its noise draws depend on the batch), not for shapes (their world is rebuilt per batch), and only
     # for a controller (a steering policy may plan across robots).
     compacting = not record and controller is not None and config.perception != "scan" and not scenarios.needs_world
-    # --attractor plan: the law's target is a lookahead point on each robot's planned path (its state: no
-    # compaction either).
-    attractor = None
+    attractor = None  # --attractor plan: the target is a lookahead point on each robot's path (state: no compaction)
     if controller is not None and config.attractor == "plan":
         from neurofuzzy.world.attractor import PlanAttractor
 
@@ -431,9 +427,8 @@ def _simulate(
                 tx, ty = attractor.target(st.x, st.y, robots.active)
                 st = st._replace(goal_x=tx, goal_y=ty)
             cmd = command_scene(controller, st, config, robots.generator)
-            if attractor is not None and record:
-                return cmd.phi, cmd.theta_obs, cmd.d_obs, cmd.theta_rep, cmd.seen, tx, ty
-            return cmd.phi, cmd.theta_obs, cmd.d_obs, cmd.theta_rep, cmd.seen
+            head = (cmd.phi, cmd.theta_obs, cmd.d_obs, cmd.theta_rep, cmd.seen)
+            return head + (tx, ty) if attractor is not None and record else head
         phi = torch.as_tensor(steering(st), dtype=st.x.dtype, device=st.x.device).reshape(st.x.shape)
         phi = phi.clamp(-config.phi_max, config.phi_max)
         if not record:
