@@ -30,6 +30,7 @@ is no drawing here and no training.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 
 import numpy as np
 import torch
@@ -55,6 +56,23 @@ def _world_keys(scenarios: Scenarios, world: ShapeWorld, goal: torch.Tensor) -> 
     discs = torch.where(world.disc_mask[..., None], world.discs, 0.0).to("cpu", torch.float64).numpy()
     g = goal.to("cpu", torch.float64).numpy()
     return [(cells[r], discs[r].tobytes(), g[r].tobytes()) for r in range(len(scenarios))]
+
+
+class _Plans:
+    """The planning state of a suite's distinct worlds, shared by every :class:`PlanAttractor` of that suite:
+    their obstacles and goals (float64 CPU), the graph of each inflation level (built lazily), each world's level
+    (raised where the margin closes every way) and the paths from the starts planned so far."""
+
+    def __init__(self, world: ShapeWorld, goal: torch.Tensor, levels: int) -> None:
+        self.world, self.goal = world, goal
+        self.graphs: list[tuple[VisibilityGraph, dict[int, int]] | None] = [None] * levels
+        self.level = np.zeros(goal.shape[0], dtype=np.int64)
+        self.start_paths: dict[tuple, np.ndarray] = {}
+
+
+#: Suites whose plans are kept (aggregation, tuning, validation and test suites alternate within a run).
+_KEEP = 6
+_SUITES: OrderedDict[tuple, _Plans] = OrderedDict()
 
 
 class PlanAttractor:
@@ -83,53 +101,68 @@ class PlanAttractor:
                 first_rows.append(r)
             unique.append(first[key])
         self._unique = torch.tensor(unique, dtype=torch.long)  # robot -> its distinct world
-        rows = torch.tensor(first_rows, dtype=torch.long)
-        cpu = ShapeWorld(*(t.detach().to("cpu", torch.float64) if t.is_floating_point() else t.cpu() for t in world))
-        self._world, self._goal = cpu.select(rows), goal.detach().to("cpu", torch.float64)[rows]
         body = _body_radius(config)
         self._inflations = [body + config.plan_margin, body, MIN_INFLATION]
-        self._graphs: list[tuple[VisibilityGraph, dict[int, int]] | None] = [None] * len(self._inflations)
-        self._level = np.zeros(len(first), dtype=np.int64)  # which inflation each distinct world is planned with
+        # The graphs of the same distinct worlds (a tuning population drives one suite again and again) are reused.
+        cache_key = (tuple(first), tuple(self._inflations))
+        hit = _SUITES.get(cache_key)
+        if hit is None:
+            rows = torch.tensor(first_rows, dtype=torch.long)
+            cpu = ShapeWorld(*(t.detach().to("cpu", torch.float64) if t.is_floating_point() else t.cpu()
+                               for t in world))  # fmt: skip
+            hit = _Plans(cpu.select(rows), goal.detach().to("cpu", torch.float64)[rows], len(self._inflations))
+            _SUITES[cache_key] = hit
+            while len(_SUITES) > _KEEP:
+                _SUITES.popitem(last=False)
+        _SUITES.move_to_end(cache_key)
+        self._plans = hit
         self._steps = 0
         R = len(scenarios)
         start = torch.stack([scenarios.start_x, scenarios.start_y], dim=-1).detach().to("cpu", torch.float64)
-        paths: list[np.ndarray | None] = [None] * R
-        todo = list(range(R))
+        starts = [(unique[r], start[r].numpy().tobytes()) for r in range(R)]
+        todo, asked = [], set()  # one robot per distinct world and start not planned before
+        for r, k in enumerate(starts):
+            if k not in hit.start_paths and k not in asked:
+                asked.add(k)
+                todo.append(r)
         for level in range(len(self._inflations)):
             if not todo:
                 break
             found = self._plan_rows(todo, start[todo], level_floor=level)
             for r, p in zip(todo, found, strict=True):
-                paths[r] = p
-            todo = [r for r in todo if paths[r] is None]
-        g = self._goal[self._unique].numpy()
+                if p is not None:
+                    hit.start_paths[starts[r]] = p
+            todo = [r for r in todo if starts[r] not in hit.start_paths]
+        g = hit.goal.numpy()
         for r in todo:  # no way at all: the straight line, the paper's attraction
-            paths[r] = np.stack([start[r].numpy(), g[r]])
-        self._set_paths(torch.arange(R), paths)
+            hit.start_paths[starts[r]] = np.stack([start[r].numpy(), g[unique[r]]])
+        self._set_paths(torch.arange(R), [hit.start_paths[k] for k in starts])
         self.replans = torch.zeros(R, dtype=torch.long)
 
     # --- planning (CPU, float64) -----------------------------------------------------------------------------
 
     def _graph(self, level: int, worlds: list[int]) -> tuple[VisibilityGraph, dict[int, int]]:
         """The graph of ``level`` holding at least the distinct ``worlds`` (built, or extended, lazily)."""
-        have = self._graphs[level]
+        plans = self._plans
+        have = plans.graphs[level]
         if have is not None and all(u in have[1] for u in worlds):
             return have
         wanted = sorted(set(worlds) | (set(have[1]) if have is not None else set()))
         idx = torch.tensor(wanted)
-        graph = VisibilityGraph(self._goal[idx], self._world.select(idx), self._inflations[level])
-        self._graphs[level] = (graph, {u: i for i, u in enumerate(wanted)})
-        return self._graphs[level]
+        graph = VisibilityGraph(plans.goal[idx], plans.world.select(idx), self._inflations[level])
+        plans.graphs[level] = (graph, {u: i for i, u in enumerate(wanted)})
+        return plans.graphs[level]
 
     def _plan_rows(self, rows: list[int], points: torch.Tensor, level_floor: int = 0) -> list[np.ndarray | None]:
         """Paths from ``points`` ``(S, 2)`` (float64 CPU) for robots ``rows``, each world at its level (raised to
         ``level_floor`` at least); None where that graph has none."""
         out: list[np.ndarray | None] = [None] * len(rows)
         unique = [int(self._unique[r]) for r in rows]
+        level_of = self._plans.level
         for u in set(unique):
-            self._level[u] = max(self._level[u], level_floor)
-        for level in sorted({int(self._level[u]) for u in unique}):
-            pick = [i for i, u in enumerate(unique) if self._level[u] == level]
+            level_of[u] = max(level_of[u], level_floor)
+        for level in sorted({int(level_of[u]) for u in unique}):
+            pick = [i for i, u in enumerate(unique) if level_of[u] == level]
             graph, pos = self._graph(level, [unique[i] for i in pick])
             g_rows = torch.tensor([pos[unique[i]] for i in pick])
             p = points[pick]
