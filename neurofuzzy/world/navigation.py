@@ -94,7 +94,7 @@ class RobotConfig:
     plan_margin: float = setting(2.0, "clearance the plan keeps from every surface, on top of the disc that "
                                  "covers the body", "units", flag="--plan-margin", minimum=0, applies=_planning,
                                  applies_text="--attractor plan")  # fmt: skip
-    plan_lookahead: float = setting(6.0, "how far along the path ahead of the robot its target is", "units",
+    plan_lookahead: float = setting(3.0, "how far along the path ahead of the robot its target is", "units",
                                     flag="--plan-lookahead", exclusive_minimum=0, applies=_planning,
                                     applies_text="--attractor plan")  # fmt: skip
     plan_replan_distance: float = setting(3.0, "a robot farther than this from its path is planned again from "
