@@ -186,7 +186,7 @@ class PlanAttractor:
 
     def _set_paths(self, rows: torch.Tensor, paths: list[np.ndarray]) -> None:
         """Store ``paths`` for robots ``rows`` (progress back to their first point), growing the padding."""
-        longest = max(len(p) for p in paths)
+        longest = max((len(p) for p in paths), default=1)
         if not hasattr(self, "path"):
             R = len(paths)
             self.path = torch.zeros(R, longest, 2, dtype=self.dtype, device=self.device)
@@ -196,6 +196,8 @@ class PlanAttractor:
             grow = self.path[:, -1:].expand(-1, longest - self.path.shape[1], -1)
             self.path = torch.cat([self.path, grow], dim=1)
         M = self.path.shape[1]
+        if not paths:  # an empty suite
+            return
         block = np.stack([np.concatenate([p, np.repeat(p[-1:], M - len(p), axis=0)]) for p in paths])
         rows_d = rows.to(self.device)
         self.path[rows_d] = torch.as_tensor(block, dtype=self.dtype, device=self.device)
