@@ -6,7 +6,8 @@
 Each repeat drives the whole suite with the untrained Table 1 twice, under ``--attractor goal`` and ``plan``
 (margin, lookahead from the defaults), with the car's body and the noisy scan unless ``--point``; printed: the
 median wall time of each (threads pinned to 1), their ratio, the plan's own share (building the graphs and
-tracing the paths: :class:`neurofuzzy.world.attractor.PlanAttractor` alone) and the success of each. The
+tracing the paths: :class:`neurofuzzy.world.attractor.PlanAttractor` alone; every plan run builds its
+graphs afresh, as one ``evaluate.py`` run does) and the success of each. The
 figures are those of a shared machine: compare the ratio, measured in one run.
 """
 
@@ -20,6 +21,7 @@ from dataclasses import replace
 import torch
 
 from neurofuzzy.fuzzy.controller_file import paper_controller
+from neurofuzzy.world import attractor
 from neurofuzzy.world.attractor import PlanAttractor
 from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.navigation import DEFAULT_CONFIG
@@ -44,10 +46,12 @@ def main() -> None:
     success = {}
     for _ in range(a.repeats):
         for law in ("goal", "plan"):
+            attractor._SUITES.clear()  # as in one evaluate.py run: the graphs are built, not found kept
             t = time.perf_counter()
             out = run_controller(table, suite, replace(robot, attractor=law))
             times[law].append(time.perf_counter() - t)
             success[law] = float((out.outcome == Outcome.GOAL).double().mean())
+        attractor._SUITES.clear()
         t = time.perf_counter()
         PlanAttractor(suite, replace(robot, attractor="plan"))
         times["planning"].append(time.perf_counter() - t)
