@@ -82,14 +82,51 @@ def test_a_run_whose_refits_are_never_acceptable_stops_its_rounds(small_world, t
     caplog.set_level("INFO", logger="neurofuzzy.train")
     monkeypatch.setattr(round_step, "acceptable", lambda *args: False)
     cfg = small_config(small_world, tmp_path / "run")
-    cfg = dataclasses.replace(cfg, aggregation=dataclasses.replace(cfg.aggregation, rounds=3))
-    TrainingRun.from_config(cfg).run()
+    agg = dataclasses.replace(cfg.aggregation, rounds=3, demo_decay=0.0)
+    TrainingRun.from_config(dataclasses.replace(cfg, aggregation=agg)).run()
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     rounds = metrics["rounds"]
     # round 1's refit was refused at every step: it is round 0's controller, and no round 2 or 3 follows
     assert [r["step"] for r in rounds] == [1.0, 0.0]
     assert rounds[1]["success_rate"] == rounds[0]["success_rate"] and rounds[1]["spl"] == rounds[0]["spl"]
     assert "no step taken: the controller stays and the aggregation rounds stop" in caplog.text
+
+
+def test_after_a_refused_refit_the_rounds_refit_with_the_demonstrations_weight_lowered(
+    small_world, tmp_path, monkeypatch, caplog
+):
+    """--demo-decay (the default 0.5): a round whose refit takes no step is followed by a refit of the same data
+    (no new drive: the controller's drive is labelled already) with the demonstrations' weight halved, its epoch
+    chosen on the training loss (no validation drives given to the fit)."""
+    from neurofuzzy.learn.training import Trainer
+
+    caplog.set_level("INFO", logger="neurofuzzy.train")
+    monkeypatch.setattr(round_step, "acceptable", lambda *args: False)
+    fits = []
+    real_fit = Trainer.fit
+
+    def fit(self, train, val=None, epochs=None):
+        fits.append((train, val))
+        return real_fit(self, train, val, epochs)
+
+    monkeypatch.setattr(Trainer, "fit", fit)
+    cfg = small_config(small_world, tmp_path / "run")
+    run = TrainingRun.from_config(dataclasses.replace(cfg, aggregation=dataclasses.replace(cfg.aggregation,
+                                                                                           rounds=3)))  # fmt: skip
+    n_demos = len(run.inputs.train_demos)
+    run.run()
+    rounds = json.loads((tmp_path / "run" / "metrics.json").read_text())["rounds"]
+    assert [r["step"] for r in rounds] == [1.0, 0.0, 0.0, 0.0]  # the rounds went on to the configured 3
+    assert caplog.text.count("expert labels from") == 1  # round 1's drive only: the refused rounds drove nothing
+    assert "the demonstrations' weight is now 0.25" in caplog.text
+    assert [val is not None for _, val in fits] == [True, True, False, False]
+    # rounds 1, 2, 3 fit the same samples, the demonstrations' weight against the labels' falling 1 : 1/2 : 1/4
+    ratios = []
+    for train, _ in fits[1:]:
+        assert len(train) == len(fits[1][0])
+        w = train.weights if train.weights is not None else torch.ones(len(train))
+        ratios.append(float(w[:n_demos].sum() / w[n_demos:].sum()))
+    assert ratios[1] == pytest.approx(ratios[0] / 2) and ratios[2] == pytest.approx(ratios[0] / 4)
 
 
 def test_a_run_that_takes_every_refit_whole_records_step_one(small_world, tmp_path, caplog):
@@ -126,3 +163,42 @@ def test_final_min_crossing_projects_the_kept_controller_and_reports_it(small_wo
     row = evaluate_controller(layer, suite, DEFAULT_CONFIG)
     assert row["success_rate"] == pytest.approx(metrics["after"]["closed_loop"]["success_rate"])
     assert row["spl"] == pytest.approx(metrics["after"]["closed_loop"]["spl"], abs=1e-9)
+
+
+def test_a_run_none_of_whose_rounds_is_safer_keeps_the_untrained_controller(small_world, tmp_path, monkeypatch, caplog):
+    """--keep-untrained (the default): every round ranked below the untrained controller (here: all of them
+    colliding everywhere) leaves the untrained one, said in the log and in metrics.json (best_round -1)."""
+    from neurofuzzy.fuzzy.controller_file import load_controller
+    from neurofuzzy.learn import run_phases
+
+    caplog.set_level("INFO", logger="neurofuzzy.train")
+    monkeypatch.setattr(run_phases, "_round_key", lambda metrics, target: [-1.0, 0.0, 0.0, 0.0])
+    cfg = small_config(small_world, tmp_path / "run")
+    cfg = dataclasses.replace(cfg, safety=dataclasses.replace(cfg.safety, tuning=False))
+    TrainingRun.from_config(cfg).run()
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["best_round"] == -1 and len(metrics["rounds"]) == 2
+    assert metrics["after"]["closed_loop"] == metrics["before"]["closed_loop"]
+    assert "it is the one kept (--keep-untrained)" in caplog.text
+    kept = load_controller(tmp_path / "run" / "controller.json").double().state_dict()
+    untrained = shared_layer().state_dict()
+    for name in ("term_centres", "term_widths", "singletons"):
+        torch.testing.assert_close(kept[name], untrained[name], rtol=0, atol=1e-9, msg=name)
+
+
+def test_a_round_within_the_tolerance_of_the_untrained_controllers_collisions_is_kept_over_it(
+    small_world, tmp_path, monkeypatch
+):
+    """The untrained controller is kept only when every round collides more often by over --round-tolerance:
+    clearance, SPL or a collision rate within the tolerance never make a run hand back Table 1."""
+    from neurofuzzy.learn import run_phases
+
+    cfg = small_config(small_world, tmp_path / "run")
+    untrained = TrainingRun.from_config(cfg).closed_loop()["collision_rate"]
+    tol = cfg.aggregation.tolerance
+    for worse, kept in ((0.9 * tol, 0), (1.1 * tol, -1)):
+        key = [-(untrained + worse), 0.0, -9.0, 0.0]  # more collisions, fewer successes, worse clearance and SPL
+        monkeypatch.setattr(run_phases, "_round_key", lambda metrics, target, key=key: key)
+        out = tmp_path / f"run-{kept}"
+        TrainingRun.from_config(dataclasses.replace(cfg, out=str(out))).run()
+        assert json.loads((out / "metrics.json").read_text())["best_round"] == kept, worse

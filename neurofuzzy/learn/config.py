@@ -121,6 +121,11 @@ class AggregationConfig:
                               "accepted: the rounds stop (0: every refit taken whole)", "1",
                               flag="--round-backtracks", minimum=0, legacy=0, applies=_aggregating,
                               applies_text="--aggregate > 0")  # fmt: skip
+    demo_decay: float = setting(0.5, "when no step of a round's refit is taken, the demonstrations' weight is "
+                                "multiplied by this and the next round refits without a new drive, its epoch "
+                                "chosen on the training loss (0: the rounds stop there)", "1", minimum=0,
+                                exclusive_maximum=1, legacy=0.0, applies=_aggregating,
+                                applies_text="--aggregate > 0")  # fmt: skip
     tolerance: float = setting(0.005, "the rise in the aggregation suites' collision and failure rates a "
                                "round's refit may bring and still be taken", "1", flag="--round-tolerance",
                                minimum=0, maximum=1, applies=_aggregating,
@@ -143,6 +148,10 @@ class ValidationConfig:
                              metavar="PATHS")
     clearance_target: float = setting(1.0, "rounds are ranked by fewest collisions, most successes, then the "
                                       "worst clearance up to this, then SPL", "units")  # fmt: skip
+    keep_untrained: bool = setting(True, "the untrained controller is ranked with the rounds: a run all of whose "
+                                   "rounds collide on validation more often than it by over --round-tolerance "
+                                   "keeps it (and says so)",
+                                   legacy=False)  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import asdict
@@ -75,7 +76,13 @@ from neurofuzzy.learn.run_folder import (
 )
 from neurofuzzy.learn.run_inputs import _paths, _training_data, input_paths, load_inputs  # noqa: F401
 from neurofuzzy.learn.run_phases import ClosedLoopPhases
-from neurofuzzy.learn.run_report import _final_scalars, _jsonable, _non_finite_entries, _smaller, summary_table
+from neurofuzzy.learn.run_report import (
+    _final_scalars,
+    _jsonable,
+    _non_finite_entries,
+    _smaller,
+    summary_table,
+)
 from neurofuzzy.learn.run_state import (  # noqa: F401
     CHECKPOINT,
     CheckpointError,
@@ -308,6 +315,9 @@ class TrainingRun(ClosedLoopPhases):
         the total sample weight (:func:`~neurofuzzy.learn.aggregation.demo_share_weights`)."""
         parts = [TrainingData(a["inputs"], a["targets"], a.get("weights")) for a in self.state.aggregated]
         demos = self.inputs.train_demos
+        if self.state.demo_weight != 1.0:
+            w = demos.weights if demos.weights is not None else demos.inputs.new_ones(len(demos))
+            demos = TrainingData(demos.inputs, demos.targets, w * self.state.demo_weight)
         if parts and self.cfg.aggregation.demo_share < 1:
             demos = demo_share_weights(demos, parts, self.cfg.aggregation.demo_share ** len(parts))
         data = TrainingData.concat([demos, *parts])
@@ -337,6 +347,13 @@ class TrainingRun(ClosedLoopPhases):
             self._rollouts = {key: aggregate(self.layer, self.inputs.aggregation_scenarios, self.expert, cfg.robot,
                                              cfg.aggregation.stride)}  # fmt: skip
         return self._rollouts[key]
+
+    def kept_round(self) -> dict[str, Any]:
+        """The kept round's validation metrics; round -1 (``--keep-untrained``): the untrained controller's."""
+        st = self.state
+        if st.best_round < 0:
+            return {**st.before["closed_loop"], "imitation_rmse_deg": st.before["imitation_rmse_deg"]}
+        return st.rounds[st.best_round]
 
     def closed_loop(self) -> dict[str, Any]:
         return suite_metrics(self.validation_result(), self.inputs.validation_scenarios, self.cfg.robot)
@@ -409,6 +426,11 @@ class TrainingRun(ClosedLoopPhases):
             inputs.split.train.n_drives, len(inputs.train_demos), inputs.split.validation.n_drives,
             len(inputs.val_demos),
         )  # fmt: skip
+        if self.cfg.validation.keep_untrained:
+            # round -1: a round is kept over it unless it collides more often by over --round-tolerance
+            collisions = st.before["closed_loop"]["collision_rate"] + self.cfg.aggregation.tolerance
+            st.best_key = [-collisions, -math.inf, -math.inf, -math.inf]
+            st.best_parameters = self._parameters()
         self.notify("on_train_start", self.layer, to_dict(self.cfg))
         self.save_checkpoint()
 
@@ -432,7 +454,7 @@ class TrainingRun(ClosedLoopPhases):
         log.info("round %d: fitting %d samples (%s)", st.round, len(data), cfg.train.method)
         self.notify("on_fit_start", st.round, trainer.state.epoch, cfg.train.epochs)
         try:
-            trainer.fit(data, self.inputs.val_demos)
+            trainer.fit(data, self.inputs.val_demos if st.demo_weight == 1.0 else None)
         except NumericalError as e:
             raise self._record_numerical_stop(e) from None
         self.notify("on_fit_end", st.round)
@@ -457,7 +479,7 @@ class TrainingRun(ClosedLoopPhases):
             raise TrainingStoppedError(f"the kept controller's {', '.join(bad)} are not finite; nothing was written "
                                   f"(the checkpoint in {self.out} is kept)")  # fmt: skip
         self.layer.load_state_dict(st.best_parameters)
-        best = st.safe or st.tuned or st.rounds[st.best_round]
+        best = st.safe or st.tuned or self.kept_round()
         after = {"imitation_rmse_deg": best["imitation_rmse_deg"], "closed_loop": {k: best[k] for k in METRIC_KEYS}}
         save_controller(self.layer, self.out / "controller.json")
         exports = self.export()
@@ -479,7 +501,7 @@ class TrainingRun(ClosedLoopPhases):
         if st.changes:
             metrics["changed_on_resume"] = st.changes
         write_text_atomic(self.out / "metrics.json", json.dumps(_jsonable(metrics), indent=2) + "\n")
-        kept_epoch = float(st.rounds[st.best_round]["best_epoch"])
+        kept_epoch = float(self.kept_round().get("best_epoch", 0))
         final = {**_final_scalars(metrics), "kept/round": float(st.best_round), "kept/epoch": kept_epoch}
         self.notify("on_train_end", self.layer, to_dict(self.cfg), final)
         return metrics

@@ -36,8 +36,9 @@ class ClosedLoopPhases:
         ref = st.driven["stats"]
         said = " ".join(f"{t['step']:g}: {100 * t['success_rate']:.1f}% / {100 * t['collision_rate']:.1f}%"
                         for t in tries)  # fmt: skip
+        decays = cfg.aggregation.demo_decay > 0 and st.round < cfg.aggregation.rounds
         verdict = (f"step {step:g} taken" if step else "no step taken: the controller stays and the aggregation "
-                   "rounds stop")  # fmt: skip
+                   "rounds " + ("refit with the demonstrations' weight lowered" if decays else "stop"))  # fmt: skip
         log.info("round %d: the refit on the aggregation suites (success / collision; before %.1f%% / %.1f%%): %s; "
                  "%s", st.round, 100 * ref["success_rate"], 100 * ref["collision_rate"], said, verdict)  # fmt: skip
 
@@ -61,8 +62,28 @@ class ClosedLoopPhases:
         self._after_checkpoint.append(("on_round_end", st.round, self.layer, scalars))
         if st.round < cfg.aggregation.rounds and metrics["step"] > 0:
             st.phase = "aggregate"
+        elif st.round < cfg.aggregation.rounds and cfg.aggregation.demo_decay > 0:
+            self._lower_demo_weight()
         else:
             st.phase = "tune" if cfg.tune.method != "none" else "safety"
+            if st.best_round < 0:
+                before = st.before["closed_loop"]
+                log.warning("no round drives the validation suite better than the untrained controller (success "
+                            "%.1f%%, collision %.1f%%): it is the one kept (--keep-untrained)",
+                            100 * before["success_rate"], 100 * before["collision_rate"])  # fmt: skip
+
+    def _lower_demo_weight(self) -> None:
+        """No step of this round's refit was taken: its drive is labelled already, so instead of stopping the
+        rounds, the next round refits the same data with the demonstrations' weight times ``--demo-decay`` and
+        its epoch chosen on the training loss, not on the demonstrator's held-out drives (which would keep the
+        fit at the demonstrator the expert disagrees with). A run whose refits are taken is unchanged."""
+        st, cfg = self.state, self.cfg
+        st.demo_weight *= cfg.aggregation.demo_decay
+        log.info("round %d: the demonstrations' weight is now %g (--demo-decay %g); the round refits the same data",
+                 st.round + 1, st.demo_weight, cfg.aggregation.demo_decay)  # fmt: skip
+        st.round += 1
+        st.phase = "fit"
+        self.trainer.new_fit()
 
     def _aggregate(self) -> None:
         st, cfg = self.state, self.cfg
@@ -148,7 +169,7 @@ class ClosedLoopPhases:
         again."""
         st, cfg = self.state, self.cfg
         self.layer.load_state_dict(st.best_parameters)
-        kept = st.tuned or st.rounds[st.best_round]
+        kept = st.tuned or self.kept_round()
         val = self.inputs.validation_scenarios
         projected = self._project_onto_final_floor()
         if projected:

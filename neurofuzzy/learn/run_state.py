@@ -55,7 +55,8 @@ class RunState:
     validation: dict[str, Any] = field(default_factory=dict)  # the final controller's validation collisions
     safe: dict[str, Any] = field(default_factory=dict)  # the safety-tuned controller's validation metrics
     driven: dict[str, Any] | None = None  # the controller the last aggregation drove: parameters and stats
-    step: dict[str, Any] = field(default_factory=dict)  # this round's trust-region step; 0: the rounds stop
+    step: dict[str, Any] = field(default_factory=dict)  # this round's trust-region step (0: none taken)
+    demo_weight: float = 1.0  # the demonstrations' weight factor, lowered by --demo-decay when no step is taken
 
 
 @dataclass
