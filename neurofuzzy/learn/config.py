@@ -118,7 +118,7 @@ class AggregationConfig:
                                    applies=_aggregating, applies_text="--aggregate > 0")  # fmt: skip
     backtracks: int = setting(3, "a round's refit is halved up to this many times until it drives the "
                               "aggregation suites no worse than the controller driven before it; none "
-                              "accepted: the rounds stop (0: every refit taken whole)", "1",
+                              "accepted: see --demo-decay (0: every refit taken whole)", "1",
                               flag="--round-backtracks", minimum=0, legacy=0, applies=_aggregating,
                               applies_text="--aggregate > 0")  # fmt: skip
     demo_decay: float = setting(0.5, "when no step of a round's refit is taken, the demonstrations' weight is "

@@ -454,14 +454,17 @@ class TrainingRun(ClosedLoopPhases):
         log.info("round %d: fitting %d samples (%s)", st.round, len(data), cfg.train.method)
         self.notify("on_fit_start", st.round, trainer.state.epoch, cfg.train.epochs)
         try:
-            trainer.fit(data, self.inputs.val_demos if st.demo_weight == 1.0 else None)
+            # after a refused refit (--demo-decay) the epoch is chosen on the training loss, not on the
+            # demonstrator's held-out drives, which would hold the fit at the demonstrator the expert disagrees with
+            val = self.inputs.val_demos if st.demo_weight == 1.0 else None
+            trainer.fit(data, val)
         except NumericalError as e:
             raise self._record_numerical_stop(e) from None
         self.notify("on_fit_end", st.round)
         ts = trainer.state
         best = next((h for h in ts.history if h["epoch"] == ts.best_epoch), None)
         why = "early stop" if ts.stopped_early else "epoch limit"
-        on = "validation" if len(self.inputs.val_demos) else "training"  # no validation drive: --allow-no-validation
+        on = "validation" if val is not None and len(val) else "training"  # none: --allow-no-validation, or above
         rmse = f", {on} RMSE {best['rmse_deg/val']:.2f} deg" if best else ""
         kept = ts.best_epoch - (ts.global_epoch - ts.epoch)  # counted within this fit
         log.info("round %d: fit ended after %d epochs (%s); kept its epoch %d%s", st.round, ts.epoch, why, kept,
