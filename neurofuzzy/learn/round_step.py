@@ -9,7 +9,8 @@ controller drives the aggregation suites (which the next aggregation drives anyw
 nothing) and is accepted when it fails no more often than the last driven controller did, within a tolerance.
 Otherwise the step is halved (the parameters interpolated, then projected onto the layer's constraints) up to
 ``backtracks`` times; when no step is accepted the controller stays, and since its rollout is already labelled,
-the rounds stop (nothing new would be learnt). Judged on the aggregation (training) suites only, never on
+the next round refits the same data with the demonstrations' weight lowered (``--demo-decay``; 0: the rounds
+stop, nothing new would be learnt). Judged on the aggregation (training) suites only, never on
 validation, which keeps choosing the round kept.
 """
 
