@@ -42,7 +42,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import time
 from collections.abc import Iterable, Mapping
 from dataclasses import asdict
@@ -55,7 +54,7 @@ from neurofuzzy.atomic import atomic_path, write_text_atomic
 from neurofuzzy.fuzzy.controller_file import save_controller
 from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
-from neurofuzzy.learn.aggregation import aggregate, demo_share_weights
+from neurofuzzy.learn.aggregation import aggregate
 from neurofuzzy.learn.config import RunConfig
 from neurofuzzy.learn.resume import (  # noqa: F401 - re-exported: train.py and the tests import them from here
     _flag_of,
@@ -76,13 +75,7 @@ from neurofuzzy.learn.run_folder import (
 )
 from neurofuzzy.learn.run_inputs import _paths, _training_data, input_paths, load_inputs  # noqa: F401
 from neurofuzzy.learn.run_phases import ClosedLoopPhases
-from neurofuzzy.learn.run_report import (
-    _final_scalars,
-    _jsonable,
-    _non_finite_entries,
-    _smaller,
-    summary_table,
-)
+from neurofuzzy.learn.run_report import _final_scalars, _jsonable, _non_finite_entries, _smaller, summary_table
 from neurofuzzy.learn.run_state import (  # noqa: F401
     CHECKPOINT,
     CheckpointError,
@@ -307,24 +300,6 @@ class TrainingRun(ClosedLoopPhases):
 
     # --- pieces ------------------------------------------------------------------------------------------
 
-    def current_data(self) -> TrainingData:
-        """Demonstrations plus every aggregated round. Sample weights are scaled to mean 1, so weighting shifts
-        the emphasis between samples without changing the step size of eq. 14–16 (manual, hybrid).
-
-        DAgger's mixture (``--demo-share``): in round r the demonstrations carry at most ``demo_share ** r`` of
-        the total sample weight (:func:`~neurofuzzy.learn.aggregation.demo_share_weights`)."""
-        parts = [TrainingData(a["inputs"], a["targets"], a.get("weights")) for a in self.state.aggregated]
-        demos = self.inputs.train_demos
-        if self.state.demo_weight != 1.0:
-            w = demos.weights if demos.weights is not None else demos.inputs.new_ones(len(demos))
-            demos = TrainingData(demos.inputs, demos.targets, w * self.state.demo_weight)
-        if parts and self.cfg.aggregation.demo_share < 1:
-            demos = demo_share_weights(demos, parts, self.cfg.aggregation.demo_share ** len(parts))
-        data = TrainingData.concat([demos, *parts])
-        if data.weights is None:
-            return data
-        return TrainingData(data.inputs, data.targets, data.weights / data.weights.mean())
-
     def validation_result(self) -> SimulationResult:
         """The current controller driven through the validation suites. The drive is deterministic, so it is
         kept per parameter values: a controller driven before (the kept round, when the safety phase looks at
@@ -347,13 +322,6 @@ class TrainingRun(ClosedLoopPhases):
             self._rollouts = {key: aggregate(self.layer, self.inputs.aggregation_scenarios, self.expert, cfg.robot,
                                              cfg.aggregation.stride)}  # fmt: skip
         return self._rollouts[key]
-
-    def kept_round(self) -> dict[str, Any]:
-        """The kept round's validation metrics; round -1 (``--keep-untrained``): the untrained controller's."""
-        st = self.state
-        if st.best_round < 0:
-            return {**st.before["closed_loop"], "imitation_rmse_deg": st.before["imitation_rmse_deg"]}
-        return st.rounds[st.best_round]
 
     def closed_loop(self) -> dict[str, Any]:
         return suite_metrics(self.validation_result(), self.inputs.validation_scenarios, self.cfg.robot)
@@ -427,10 +395,7 @@ class TrainingRun(ClosedLoopPhases):
             len(inputs.val_demos),
         )  # fmt: skip
         if self.cfg.validation.keep_untrained:
-            # round -1: a round is kept over it unless it collides more often by over --round-tolerance
-            collisions = st.before["closed_loop"]["collision_rate"] + self.cfg.aggregation.tolerance
-            st.best_key = [-collisions, -math.inf, -math.inf, -math.inf]
-            st.best_parameters = self._parameters()
+            self._rank_untrained()
         self.notify("on_train_start", self.layer, to_dict(self.cfg))
         self.save_checkpoint()
 

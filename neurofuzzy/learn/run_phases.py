@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import logging
+import math
 from typing import Any
 
 from neurofuzzy.fuzzy.interpretability import interpretability_report
-from neurofuzzy.learn.aggregation import near_obstacle_weights
+from neurofuzzy.learn.aggregation import demo_share_weights, near_obstacle_weights
 from neurofuzzy.learn.round_step import backtrack
 from neurofuzzy.learn.run_report import _is_number, _non_finite_entries, _round_key
 from neurofuzzy.learn.run_state import TrainingStoppedError
 from neurofuzzy.learn.safety_phase import SafetyPhase, validation_collisions
+from neurofuzzy.learn.training import TrainingData
 from neurofuzzy.learn.tuning_phase import TuningPhase
 
 log = logging.getLogger("neurofuzzy.train")
@@ -20,6 +22,39 @@ class ClosedLoopPhases:
     """The phases after the fit of :class:`~neurofuzzy.learn.pipeline.TrainingRun`: evaluating a round on the
     validation suites, aggregating expert labels, closed-loop tuning and the safety phase. A mixin: it reads and
     writes the run's state, settings and inputs (``self.state``, ``self.cfg``, ``self.inputs``, ``self.layer``)."""
+
+    def current_data(self) -> TrainingData:
+        """Demonstrations plus every aggregated round. Sample weights are scaled to mean 1, so weighting shifts
+        the emphasis between samples without changing the step size of eq. 14–16 (manual, hybrid).
+
+        DAgger's mixture (``--demo-share``): in round r the demonstrations carry at most ``demo_share ** r`` of
+        the total sample weight (:func:`~neurofuzzy.learn.aggregation.demo_share_weights`)."""
+        parts = [TrainingData(a["inputs"], a["targets"], a.get("weights")) for a in self.state.aggregated]
+        demos = self.inputs.train_demos
+        if self.state.demo_weight != 1.0:
+            w = demos.weights if demos.weights is not None else demos.inputs.new_ones(len(demos))
+            demos = TrainingData(demos.inputs, demos.targets, w * self.state.demo_weight)
+        if parts and self.cfg.aggregation.demo_share < 1:
+            demos = demo_share_weights(demos, parts, self.cfg.aggregation.demo_share ** len(parts))
+        data = TrainingData.concat([demos, *parts])
+        if data.weights is None:
+            return data
+        return TrainingData(data.inputs, data.targets, data.weights / data.weights.mean())
+
+    def _rank_untrained(self) -> None:
+        """``--keep-untrained``: the untrained controller (in the layer now) is round -1, kept unless a round
+        collides on validation no more often than it plus ``--round-tolerance`` (ties go to the rounds)."""
+        st = self.state
+        collisions = st.before["closed_loop"]["collision_rate"] + self.cfg.aggregation.tolerance
+        st.best_key = [-collisions, -math.inf, -math.inf, -math.inf]
+        st.best_parameters = self._parameters()
+
+    def kept_round(self) -> dict[str, Any]:
+        """The kept round's validation metrics; round -1 (``--keep-untrained``): the untrained controller's."""
+        st = self.state
+        if st.best_round < 0:
+            return {**st.before["closed_loop"], "imitation_rmse_deg": st.before["imitation_rmse_deg"]}
+        return st.rounds[st.best_round]
 
     def _step(self) -> None:
         """The trust region on a round's refit (:func:`~neurofuzzy.learn.round_step.backtrack`), judged on the
