@@ -202,3 +202,27 @@ def test_a_round_within_the_tolerance_of_the_untrained_controllers_collisions_is
         out = tmp_path / f"run-{kept}"
         TrainingRun.from_config(dataclasses.replace(cfg, out=str(out))).run()
         assert json.loads((out / "metrics.json").read_text())["best_round"] == kept, worse
+
+
+def test_a_run_interrupted_in_a_refit_with_the_lowered_weight_resumes_to_the_same_controller(
+    small_world, tmp_path, monkeypatch
+):
+    from neurofuzzy.fuzzy.controller_file import load_controller
+    from tests.support import InterruptAt
+
+    monkeypatch.setattr(round_step, "acceptable", lambda *args: False)
+    cfg = small_config(small_world, tmp_path / "whole")
+    cfg = dataclasses.replace(cfg, aggregation=dataclasses.replace(cfg.aggregation, rounds=3))
+    TrainingRun.from_config(cfg).run()
+    cut = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):  # epoch 8: in round 2, the first refit with the weight halved
+        TrainingRun.from_config(dataclasses.replace(cfg, out=str(cut)), [InterruptAt(8)]).run()
+    assert torch.load(cut / "checkpoint.pt", weights_only=True)["run"]["demo_weight"] == 0.5
+    TrainingRun.resume(cut).run()
+    whole = json.loads((tmp_path / "whole" / "metrics.json").read_text())["rounds"]
+    resumed = json.loads((cut / "metrics.json").read_text())["rounds"]
+    assert [r["step"] for r in resumed] == [r["step"] for r in whole] == [1.0, 0.0, 0.0, 0.0]
+    a = load_controller(tmp_path / "whole" / "controller.json").double().state_dict()
+    b = load_controller(cut / "controller.json").double().state_dict()
+    for name, value in a.items():
+        torch.testing.assert_close(b[name], value, rtol=0, atol=1e-9, msg=name)
