@@ -167,7 +167,7 @@ def _run(run: TrainingRun, progress: object, prog: str, fail: Callable[[str], in
             board.close()
     print()
     print(summary_table(metrics))
-    kept = f"best round {metrics['best_round']}" if metrics["best_round"] >= 0 else "kept: the untrained controller"
+    kept = f"best round {metrics['best_round']}" + (" (the untrained controller)" if metrics["best_round"] < 0 else "")
     print(f"\n{kept}; {metrics['elapsed_s']:.0f} s; wrote {out}{os.sep}controller.json")
     warning = unsafe_line(metrics["validation"]) if metrics.get("validation") else ""
     if warning:  # the last line: an unsafe controller is never silent

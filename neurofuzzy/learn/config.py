@@ -126,6 +126,10 @@ class AggregationConfig:
                                 "chosen on the training loss (0: the rounds stop there)", "1", minimum=0,
                                 exclusive_maximum=1, legacy=0.0, applies=_aggregating,
                                 applies_text="--aggregate > 0")  # fmt: skip
+    keep_untrained: bool = setting(True, "the untrained controller is ranked with the rounds: a run all of whose "
+                                   "rounds collide on validation more often than it by over --round-tolerance "
+                                   "keeps it (and says so)", legacy=False, applies=_aggregating,
+                                   applies_text="--aggregate > 0")  # fmt: skip
     tolerance: float = setting(0.005, "the rise in the aggregation suites' collision and failure rates a "
                                "round's refit may bring and still be taken", "1", flag="--round-tolerance",
                                minimum=0, maximum=1, applies=_aggregating,
@@ -148,10 +152,6 @@ class ValidationConfig:
                              metavar="PATHS")
     clearance_target: float = setting(1.0, "rounds are ranked by fewest collisions, most successes, then the "
                                       "worst clearance up to this, then SPL", "units")  # fmt: skip
-    keep_untrained: bool = setting(True, "the untrained controller is ranked with the rounds: a run all of whose "
-                                   "rounds collide on validation more often than it by over --round-tolerance "
-                                   "keeps it (and says so)",
-                                   legacy=False)  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -394,7 +394,7 @@ class TrainingRun(ClosedLoopPhases):
             inputs.split.train.n_drives, len(inputs.train_demos), inputs.split.validation.n_drives,
             len(inputs.val_demos),
         )  # fmt: skip
-        if self.cfg.validation.keep_untrained:
+        if self.cfg.aggregation.rounds and self.cfg.aggregation.keep_untrained:
             self._rank_untrained()
         self.notify("on_train_start", self.layer, to_dict(self.cfg))
         self.save_checkpoint()
