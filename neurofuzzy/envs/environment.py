@@ -94,6 +94,7 @@ from neurofuzzy.envs.spaces import (
     checked_actions,
     checked_index,
     observation_space,
+    refuse_unsupported,
     suite_of,
 )
 from neurofuzzy.envs.vector_environment import ObstacleAvoidanceVectorEnv
@@ -158,11 +159,7 @@ class ObstacleAvoidanceEnv(gym.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.suite = suite_of(scenarios)
         self.action_type = action_type
-        if config.attractor != "goal":  # the lookahead point needs the plan's state: the batched simulator's
-            raise ValueError(
-                f"{type(self).__name__}: attractor {config.attractor!r} is not supported here (only "
-                "the simulator of evaluate.py / train.py follows a plan); use attractor 'goal'"
-            )
+        refuse_unsupported(config, type(self).__name__)
         self.config = config
         self.render_mode = render_mode
         self.observation_space = observation_space(config)

@@ -34,6 +34,15 @@ def suite_of(scenarios: Scenarios | str | os.PathLike | None) -> Scenarios | Non
     return load_scenarios(scenarios)
 
 
+def refuse_unsupported(config: RobotConfig, owner: str) -> None:
+    """Raise ValueError, naming ``owner`` (the environment's class), for a law the environments cannot follow:
+    ``--attractor plan`` needs the plan's state, which only the batched simulator of evaluate.py / train.py
+    keeps."""
+    if config.attractor != "goal":
+        raise ValueError(f"{owner}: attractor {config.attractor!r} is not supported here (only the simulator of "
+                         "evaluate.py / train.py follows a plan); use attractor 'goal'")  # fmt: skip
+
+
 def observation_space(config: RobotConfig) -> spaces.Box:
     """``Box(5,)`` float32 of ``[theta_obs, d_obs, seen, alpha_att, d_goal]``."""
     low = np.array([-180.0, D_OBS_LOW, 0.0, -180.0, 0.0], dtype=np.float32)

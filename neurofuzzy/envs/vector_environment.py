@@ -33,6 +33,7 @@ from neurofuzzy.envs.spaces import (
     action_space,
     checked_actions,
     observation_space,
+    refuse_unsupported,
     suite_of,
 )
 from neurofuzzy.extras import require
@@ -88,11 +89,7 @@ class ObstacleAvoidanceVectorEnv(gym.vector.VectorEnv):
         self.num_envs = int(num_envs)
         self.suite = suite_of(scenarios if scenarios is not None else CLUTTERED_TRAIN_PATH).to("cpu", torch.float64)
         self.action_type = action_type
-        if config.attractor != "goal":  # the lookahead point needs the plan's state: the batched simulator's
-            raise ValueError(
-                f"{type(self).__name__}: attractor {config.attractor!r} is not supported here (only "
-                "the simulator of evaluate.py / train.py follows a plan); use attractor 'goal'"
-            )
+        refuse_unsupported(config, type(self).__name__)
         self.config = config
         self.single_observation_space = observation_space(config)
         self.single_action_space = action_space(action_type, config)

@@ -71,9 +71,9 @@ class ClosedLoopPhases:
         ref = st.driven["stats"]
         said = " ".join(f"{t['step']:g}: {100 * t['success_rate']:.1f}% / {100 * t['collision_rate']:.1f}%"
                         for t in tries)  # fmt: skip
-        decays = cfg.aggregation.demo_decay > 0 and st.round < cfg.aggregation.rounds
-        verdict = (f"step {step:g} taken" if step else "no step taken: the controller stays and the aggregation "
-                   "rounds " + ("refit with the demonstrations' weight lowered" if decays else "stop"))  # fmt: skip
+        goes_on = "refit with the demonstrations' weight lowered" if self._refits_after_refusal() else "stop"
+        refused = f"no step taken: the controller stays and the aggregation rounds {goes_on}"
+        verdict = f"step {step:g} taken" if step else refused
         log.info("round %d: the refit on the aggregation suites (success / collision; before %.1f%% / %.1f%%): %s; "
                  "%s", st.round, 100 * ref["success_rate"], 100 * ref["collision_rate"], said, verdict)  # fmt: skip
 
@@ -97,7 +97,7 @@ class ClosedLoopPhases:
         self._after_checkpoint.append(("on_round_end", st.round, self.layer, scalars))
         if st.round < cfg.aggregation.rounds and metrics["step"] > 0:
             st.phase = "aggregate"
-        elif st.round < cfg.aggregation.rounds and cfg.aggregation.demo_decay > 0:
+        elif self._refits_after_refusal():
             self._lower_demo_weight()
         else:
             st.phase = "tune" if cfg.tune.method != "none" else "safety"
@@ -106,6 +106,11 @@ class ClosedLoopPhases:
                 log.warning("no round drives the validation suite better than the untrained controller (success "
                             "%.1f%%, collision %.1f%%): it is the one kept (--keep-untrained)",
                             100 * before["success_rate"], 100 * before["collision_rate"])  # fmt: skip
+
+    def _refits_after_refusal(self) -> bool:
+        """Whether a round whose refit took no step is followed by a refit with the demonstrations' weight
+        lowered (rounds left and ``--demo-decay`` > 0) rather than the end of the rounds."""
+        return self.state.round < self.cfg.aggregation.rounds and self.cfg.aggregation.demo_decay > 0
 
     def _lower_demo_weight(self) -> None:
         """No step of this round's refit was taken: its drive is labelled already, so instead of stopping the
