@@ -333,3 +333,11 @@ def test_the_one_robot_env_with_shapes_a_body_and_a_noisy_scan_passes_gymnasiums
     env = ObstacleAvoidanceEnv(SCENARIO_DIR / "rooms-train.csv", config=replace(NOISY, length=2.6, width=1.2,
                                rear_overhang=0.3), render_mode="rgb_array")  # fmt: skip
     check_env(env, skip_render_check=False)  # reset(seed=...) determinism included
+
+
+@pytest.mark.parametrize("env_class, args", [("ObstacleAvoidanceEnv", ()), ("ObstacleAvoidanceVectorEnv", (2,))])
+def test_the_environments_refuse_the_plan_attractor_in_one_line(env_class, args):
+    from neurofuzzy.world.navigation import DEFAULT_CONFIG
+
+    with pytest.raises(ValueError, match=f"^{env_class}: attractor 'plan' is not supported here"):
+        getattr(neurofuzzy.envs, env_class)(*args, config=replace(DEFAULT_CONFIG, attractor="plan"))
