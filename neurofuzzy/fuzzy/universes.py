@@ -15,6 +15,7 @@ import dataclasses
 import torch
 
 from neurofuzzy.fuzzy.controller_file import RuleBase, build_controller, paper_controller, paper_like, shared_layer
+from neurofuzzy.fuzzy.refine import parse_added_terms, refine
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 
 #: The input whose universe is the sensor's reach.
@@ -55,13 +56,19 @@ def sensor_controller(
     sensor_range: float = 30.0,
     dtype: torch.dtype | None = None,
     device: torch.device | str | None = None,
+    added_terms: str = "",
 ) -> FuzzyLayer:
     """The untrained Table 1 controller (as :func:`~neurofuzzy.fuzzy.controller_file.build_controller`) with the
-    ``d_obs`` universe ``[0, sensor_range]`` (units)."""
+    ``d_obs`` universe ``[0, sensor_range]`` (units), and the terms ``added_terms`` names
+    (:func:`~neurofuzzy.fuzzy.refine.parse_added_terms`) inserted after the rescaling.
+
+    Raises:
+        ValueError: an ``added_terms`` entry that names no input or term of Table 1, or a taken name.
+    """
     base = paper_controller(dtype=torch.float64).rulebase
-    if next(v for v in base.inputs if v.name == RANGE_INPUT).universe[1] == sensor_range:
+    if next(v for v in base.inputs if v.name == RANGE_INPUT).universe[1] == sensor_range and not added_terms:
         return build_controller(terms, constraints, dtype=dtype, device=device)
-    scaled = rescale_input(base, RANGE_INPUT, sensor_range)
+    scaled = refine(rescale_input(base, RANGE_INPUT, sensor_range), parse_added_terms(added_terms))
     if terms == "per-rule":
         return paper_like(scaled).to(dtype=dtype, device=device)
     if terms != "shared":

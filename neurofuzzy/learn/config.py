@@ -30,6 +30,7 @@ from typing import Literal
 import torch
 
 from neurofuzzy.devices import device_problem
+from neurofuzzy.fuzzy.refine import parse_added_terms
 from neurofuzzy.learn.safety_phase import SafetySettings
 from neurofuzzy.learn.training import TrainConfig
 from neurofuzzy.learn.tuning_phase import TuningSettings
@@ -70,6 +71,14 @@ def _constrained(cfg: ControllerConfig) -> bool:
     return cfg.terms == "shared" and cfg.constraints
 
 
+def _added_terms_problem(text: str) -> str | None:
+    try:
+        parse_added_terms(text)
+    except ValueError as e:
+        return str(e)
+    return None
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """The controller trained: Table 1 in one of its two layouts (docs/interpretability.md)."""
@@ -90,6 +99,11 @@ class ControllerConfig:
                                         "0.23 -> 0.34 for 1 validation collision in 900, docs/safety.md)", "1",
                                         minimum=0, exclusive_maximum=1, applies=_constrained,
                                         applies_text="--terms shared --constraints")  # fmt: skip
+
+    add_terms: str = setting("", "more named terms before training, comma-separated INPUT:AFTER:NAME: e.g. "
+                             "d_obs:S:MS puts a fourth d_obs term MS midway between S and M, its table row "
+                             "starting from theirs (docs/interpretability.md)", metavar="INPUT:AFTER:NAME",
+                             check=_added_terms_problem)  # fmt: skip
 
     def __post_init__(self) -> None:
         check_fields(self)

@@ -72,9 +72,10 @@ def input_paths(cfg: RunConfig) -> dict[str, list[Path]]:
 
 
 def _start_controller(cfg: RunConfig, dtype: torch.dtype, device: torch.device) -> FuzzyLayer:
-    """The untrained Table 1 in the run's layout, with its coverage floor (``--min-crossing``)."""
+    """The untrained Table 1 in the run's layout, with its added terms (``--add-terms``) and coverage floor
+    (``--min-crossing``)."""
     layer = sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot), dtype=dtype,
-                              device=device)  # fmt: skip
+                              device=device, added_terms=cfg.controller.add_terms)  # fmt: skip
     if cfg.controller.min_crossing and layer.shares_terms and layer.constrained:
         layer.set_min_crossing(cfg.controller.min_crossing)
         layer.constrain_()
