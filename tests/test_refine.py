@@ -85,3 +85,13 @@ def test_a_run_with_an_added_term_writes_a_28_rule_table_that_reads_back(small_w
     assert "| MS |" in (out / "rules.md").read_text()
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["interpretability"]["inputs"]) == {"theta_obs", "d_obs"}
+
+
+def test_train_py_names_the_option_and_writes_nothing_for_a_term_table1_lacks(small_world, tmp_path, capsys):
+    from neurofuzzy.train import main
+    from tests.support import quick_args
+
+    code = main(quick_args(small_world, tmp_path / "run", "--add-terms", "d_obs:Q:MS"))
+    err = capsys.readouterr().err
+    assert code == 2 and "--add-terms d_obs:Q:MS: input 'd_obs' has no term 'Q'" in err
+    assert not (tmp_path / "run").exists()

@@ -74,8 +74,11 @@ def input_paths(cfg: RunConfig) -> dict[str, list[Path]]:
 def _start_controller(cfg: RunConfig, dtype: torch.dtype, device: torch.device) -> FuzzyLayer:
     """The untrained Table 1 in the run's layout, with its added terms (``--add-terms``) and coverage floor
     (``--min-crossing``)."""
-    layer = sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot), dtype=dtype,
-                              device=device, added_terms=cfg.controller.add_terms)  # fmt: skip
+    try:
+        layer = sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot),
+                                  dtype=dtype, device=device, added_terms=cfg.controller.add_terms)  # fmt: skip
+    except ValueError as e:
+        raise ValueError(f"--add-terms {cfg.controller.add_terms}: {e}") from None
     if cfg.controller.min_crossing and layer.shares_terms and layer.constrained:
         layer.set_min_crossing(cfg.controller.min_crossing)
         layer.constrain_()
