@@ -116,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
             for mode in a.modes.split(","):
                 name = f"{who}-s{seed}-{mode}"
                 run = out / name
-                r = {"who": who, "seed": seed, "mode": mode, "run": str(run)}
+                r = {"who": who, "seed": seed, "mode": mode, "run": str(run), "train_args": a.train_args}
                 code, wall = train(data, run, seed, mode, a.threads, a.train_args.split())
                 r.update(exit_code=code, wall_s=wall)
                 if not (run / "controller.json").is_file():
