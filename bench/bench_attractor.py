@@ -21,8 +21,7 @@ from dataclasses import replace
 import torch
 
 from neurofuzzy.fuzzy.controller_file import paper_controller
-from neurofuzzy.world import attractor
-from neurofuzzy.world.attractor import PlanAttractor
+from neurofuzzy.world.attractor import PlanAttractor, forget_plans
 from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.navigation import DEFAULT_CONFIG
 from neurofuzzy.world.scenarios import load_scenarios
@@ -46,12 +45,12 @@ def main() -> None:
     success = {}
     for _ in range(a.repeats):
         for law in ("goal", "plan"):
-            attractor._SUITES.clear()  # as in one evaluate.py run: the graphs are built, not found kept
+            forget_plans()  # as in one evaluate.py run: the graphs are built, not found kept
             t = time.perf_counter()
             out = run_controller(table, suite, replace(robot, attractor=law))
             times[law].append(time.perf_counter() - t)
             success[law] = float((out.outcome == Outcome.GOAL).double().mean())
-        attractor._SUITES.clear()
+        forget_plans()
         t = time.perf_counter()
         PlanAttractor(suite, replace(robot, attractor="plan"))
         times["planning"].append(time.perf_counter() - t)

@@ -63,7 +63,7 @@ def sensor_controller(
     (:func:`~neurofuzzy.fuzzy.refine.parse_added_terms`) inserted after the rescaling.
 
     Raises:
-        ValueError: an ``added_terms`` entry that names no input or term of Table 1, or a taken name.
+        AddedTermError: an ``added_terms`` entry that names no input or term of Table 1, or a taken name.
     """
     base = paper_controller(dtype=torch.float64).rulebase
     if next(v for v in base.inputs if v.name == RANGE_INPUT).universe[1] == sensor_range and not added_terms:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import torch
 
+from neurofuzzy.fuzzy.refine import AddedTermError
 from neurofuzzy.fuzzy.shared_layer import FuzzyLayer
 from neurofuzzy.fuzzy.universes import sensor_controller, sensor_reach
 from neurofuzzy.learn.aggregation import near_obstacle_weights
@@ -77,7 +78,7 @@ def _start_controller(cfg: RunConfig, dtype: torch.dtype, device: torch.device) 
     try:
         layer = sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot),
                                   dtype=dtype, device=device, added_terms=cfg.controller.add_terms)  # fmt: skip
-    except ValueError as e:
+    except AddedTermError as e:
         raise ValueError(f"--add-terms {cfg.controller.add_terms}: {e}") from None
     if cfg.controller.min_crossing and layer.shares_terms and layer.constrained:
         layer.set_min_crossing(cfg.controller.min_crossing)

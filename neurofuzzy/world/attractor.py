@@ -75,6 +75,12 @@ _KEEP = 6
 _SUITES: OrderedDict[tuple, _Plans] = OrderedDict()
 
 
+def forget_plans() -> None:
+    """Drop the kept plans, so that the next :class:`PlanAttractor` builds its graphs afresh (as the first one of
+    a process does; for timing that)."""
+    _SUITES.clear()
+
+
 class PlanAttractor:
     """The lookahead targets of R robots of one suite (module docstring); :meth:`target` once per step.
 
