@@ -14,6 +14,7 @@ every update (the trainers do).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -61,6 +62,10 @@ class PartitionConstraints:
       the upper bound), so every pair crosses at ``min_crossing`` or higher and a narrow term beside a wide one
       (d_obs's S beside M) is not widened.
 
+    - with ``anchors`` (the T centres the terms started from, Table 1's), every interior centre stays within
+      ``[anchors[i-1], anchors[i+1]]``: a term never passes the place its neighbour started from, so it keeps
+      its name and side (theta_obs's SL stays left of 0 deg, where EZ started).
+
     Two neighbours d apart cross at exp(-d^2 / (2 (b_i + b_j)^2)): at least ``min_crossing`` always, at most
     0.735 wherever the upper bounds hold.
     """
@@ -71,14 +76,32 @@ class PartitionConstraints:
     k_lo: float
     k_hi: float
     pair_sum: float = 0.0
+    anchors: tuple[float, ...] | None = None
 
     @staticmethod
-    def for_universe(lo: float, hi: float, n_terms: int, min_crossing: float = MIN_CROSSING) -> PartitionConstraints:
-        """The constraints of T = ``n_terms`` terms on ``[lo, hi]`` with this module's constants."""
+    def for_universe(
+        lo: float,
+        hi: float,
+        n_terms: int,
+        min_crossing: float = MIN_CROSSING,
+        anchors: Sequence[float] | None = None,
+    ) -> PartitionConstraints:
+        """The constraints of T = ``n_terms`` terms on ``[lo, hi]`` with this module's constants; ``anchors``:
+        the T centres the terms started from, ordered from ``lo`` to ``hi`` and at least the smallest gap apart
+        (else ``ValueError``), or None for no anchoring."""
         spacing = (hi - lo) / max(n_terms - 1, 1)
         k_lo, k_hi = (f * crossing_width(1.0, 0.5) for f in WIDTH_FACTORS)
         pair_sum = 1.0 / math.sqrt(2.0 * math.log(1.0 / min_crossing)) if min_crossing > 0 else 0.0
-        return PartitionConstraints(float(lo), float(hi), MIN_GAP_FRACTION * spacing, k_lo, k_hi, pair_sum)
+        min_gap = MIN_GAP_FRACTION * spacing
+        if anchors is not None:
+            anchors = tuple(float(a) for a in anchors)
+            gaps = [b - a for a, b in itertools.pairwise(anchors)]
+            ends = len(anchors) == n_terms and (n_terms < 2 or (math.isclose(anchors[0], lo) and
+                                                                 math.isclose(anchors[-1], hi)))  # fmt: skip
+            if not ends or any(g < min_gap * (1 - 1e-9) for g in gaps):
+                raise ValueError(f"anchors must be {n_terms} centres from {lo:g} to {hi:g}, ordered and at least "
+                                 f"{min_gap:g} apart, got {list(anchors)}")  # fmt: skip
+        return PartitionConstraints(float(lo), float(hi), min_gap, k_lo, k_hi, pair_sum, anchors)
 
     def width_bounds(self, centres: torch.Tensor, width_floor: float) -> tuple[torch.Tensor, torch.Tensor]:
         """Lowest and highest allowed width of each of ``(..., T)`` ordered centres' terms, ``(..., T)`` each."""
@@ -113,8 +136,10 @@ def project_partition_(
     would need an isotonic regression, but cheap, batched and idempotent): the end centres are set to the
     universe's edges, each interior centre is clipped to the box its gaps leave and then pushed right of its
     left neighbour by ``min_gap`` (one left-to-right pass suffices, because the box keeps room for the gaps to
-    its right); then each width is clipped to the bounds its new neighbours give (:class:`PartitionConstraints`;
-    the pair floor is part of those bounds, so the whole projection is a clip and idempotent).
+    its right; the anchors' box, where there are anchors, is applied before the push, which cannot leave it
+    since neighbouring anchors are at least ``min_gap`` apart); then each width is clipped to the bounds its new
+    neighbours give (:class:`PartitionConstraints`; the pair floor is part of those bounds, so the whole
+    projection is a clip and idempotent).
     """
     n = centres.shape[-1]
     widths.clamp_(min=width_floor)
@@ -124,6 +149,8 @@ def project_partition_(
     centres[..., -1] = c.hi
     for i in range(1, n - 1):
         centres[..., i].clamp_(c.lo + i * c.min_gap, c.hi - (n - 1 - i) * c.min_gap)
+        if c.anchors is not None:  # inside the box first: the push below keeps it (anchor gaps >= min_gap)
+            centres[..., i].clamp_(c.anchors[i - 1], c.anchors[i + 1])
         centres[..., i] = torch.maximum(centres[..., i], centres[..., i - 1] + c.min_gap)
     lower, upper = c.width_bounds(centres, width_floor)
     widths.copy_(torch.minimum(torch.maximum(widths, lower), upper))
@@ -200,6 +227,8 @@ class SharedTermLayer(FuzzyLayerBase):
         self.universes = None if universes is None else tuple((float(lo), float(hi)) for lo, hi in universes)
         self.constrained = bool(constrained)
         self.constraints = None
+        self.anchors: tuple[tuple[float, ...], ...] | None = None
+        self.min_crossings: tuple[float, ...] = ()
         if self.universes is not None:
             self.set_min_crossing(min_crossing)
         factory = {"device": device, "dtype": dtype}
@@ -237,8 +266,33 @@ class SharedTermLayer(FuzzyLayerBase):
         floors = [float(min_crossing)] * self.n_inputs if isinstance(min_crossing, int | float) else list(min_crossing)
         if len(floors) != self.n_inputs or not all(0 <= f < 1 for f in floors):
             raise ValueError(f"min_crossing must be in [0, 1) for each of the {self.n_inputs} inputs, got {floors}")
-        pairs = zip(self.universes, self.term_counts, floors, strict=True)
-        self.constraints = tuple(PartitionConstraints.for_universe(lo, hi, t, f) for (lo, hi), t, f in pairs)
+        anchors = self.anchors if self.anchors is not None else (None,) * self.n_inputs
+        self.min_crossings = tuple(floors)
+        rows = zip(self.universes, self.term_counts, floors, anchors, strict=True)
+        self.constraints = tuple(PartitionConstraints.for_universe(lo, hi, t, f, a) for (lo, hi), t, f, a in rows)
+
+    def anchor_terms_(self, anchors: Sequence[Sequence[float]] | None = None) -> None:
+        """Anchor every input's terms (:class:`PartitionConstraints` ``anchors``) at ``anchors`` (one sequence of
+        T_m centres per input) or, by default, at the centres they have now (call it on the untrained Table 1);
+        ``[]`` removes the anchoring. Rebuilds :attr:`constraints` with the same crossing floors; call
+        :meth:`constrain_` after.
+
+        Raises:
+            ValueError: an input's anchors are not its T_m ordered centres from one edge of its universe to the
+                other, at least the smallest gap apart.
+        """
+        if self.universes is None:
+            raise ValueError("anchoring needs the universes of the inputs")
+        if anchors is None:
+            current = self.term_centres.detach().double().cpu()
+            anchors = [current[self.term_slice(m)].tolist() for m in range(self.n_inputs)]
+        if len(anchors) == 0:
+            self.anchors = None
+        elif len(anchors) != self.n_inputs:
+            raise ValueError(f"anchors: one sequence per input ({self.n_inputs}), got {len(anchors)}")
+        else:
+            self.anchors = tuple(tuple(float(a) for a in row) for row in anchors)
+        self.set_min_crossing(list(self.min_crossings))
 
     def term_slice(self, m: int) -> slice:
         """Where input m's terms sit in ``term_centres`` / ``term_widths``."""
@@ -316,6 +370,11 @@ class SharedTermLayer(FuzzyLayerBase):
             gaps = a[1:] - a[:-1]
             if len(gaps) and gaps.min() < c.min_gap - tol:
                 problems.append(f"{where}: centres {a.tolist()} closer than {c.min_gap:.6g} or out of order")
+            if c.anchors is not None and len(a) > 2:
+                lo_box, hi_box = torch.tensor(c.anchors[:-2]).to(a), torch.tensor(c.anchors[2:]).to(a)
+                inner = a[1:-1]
+                if ((inner < lo_box - tol) | (inner > hi_box + tol)).any():
+                    problems.append(f"{where}: centres {a.tolist()} past their anchors' boxes {list(c.anchors)}")
             if b.min() < self.width_floor - tol:
                 problems.append(f"{where}: a width below the floor {self.width_floor}")
             if len(a) > 1:

@@ -89,6 +89,10 @@ class ControllerConfig:
     constraints: bool = setting(True, "keep shared terms a strong partition after every update (end terms at the "
                                 "universe edges, ordered, neighbours crossing)", applies=_shared,
                                 applies_text="--terms shared", legacy=False)  # fmt: skip
+    term_anchors: bool = setting(True, "keep every shared term between the centres its neighbours started from "
+                                 "(Table 1's): SL stays left of 0 deg, SR right of it, so each term keeps its "
+                                 "name and side (docs/interpretability.md)", applies=_constrained,
+                                 applies_text="--terms shared --constraints", legacy=False)  # fmt: skip
     min_crossing: float = setting(0.0, "floor of every neighbouring pair's crossing, hence of each input's coverage "
                                   "(0: the 0.0625 the width bounds give; 0.25 cost safety on the validation "
                                   "suites, docs/interpretability.md)", "1", minimum=0, exclusive_maximum=1,

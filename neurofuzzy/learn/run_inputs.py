@@ -73,13 +73,15 @@ def input_paths(cfg: RunConfig) -> dict[str, list[Path]]:
 
 
 def _start_controller(cfg: RunConfig, dtype: torch.dtype, device: torch.device) -> FuzzyLayer:
-    """The untrained Table 1 in the run's layout, with its added terms (``--add-terms``) and coverage floor
-    (``--min-crossing``)."""
+    """The untrained Table 1 in the run's layout, with its added terms (``--add-terms``), its terms anchored
+    where they start (``--term-anchors``) and its coverage floor (``--min-crossing``)."""
     try:
         layer = sensor_controller(cfg.controller.terms, cfg.controller.constraints, sensor_reach(cfg.robot),
                                   dtype=dtype, device=device, added_terms=cfg.controller.add_terms)  # fmt: skip
     except AddedTermError as e:
         raise ValueError(f"--add-terms {cfg.controller.add_terms}: {e}") from None
+    if layer.shares_terms and layer.constrained and cfg.controller.term_anchors:
+        layer.anchor_terms_()
     if cfg.controller.min_crossing and layer.shares_terms and layer.constrained:
         layer.set_min_crossing(cfg.controller.min_crossing)
         layer.constrain_()
