@@ -1,11 +1,12 @@
 """Why a controller collides: every colliding scenario of a suite, with the last seconds before contact.
 
-For each collision it prints the scenario's geometry (kind of a stress scenario, radius, the start's and the
-goal's surface distance, the start heading and the obstacle centre off the start-goal line, in degrees) and
+For each collision it prints the scenario's geometry (kind of a stress scenario, and of its first obstacle: radius,
+the start's and the goal's surface distance, the start heading and the obstacle centre off the start-goal line, in
+degrees) and
 every fifth step of the last ``--seconds`` before contact: d_obs (units), theta_obs (deg, negative = left),
 theta_rep (deg) and phi (deg, positive = left)::
 
-    python bench/trace_collisions.py runs/X/controller.json --suite stress-test
+    python bench/trace_collisions.py runs/X/controller.json --suite shipped:scenarios/stress-test.csv
 """
 
 from __future__ import annotations
@@ -17,15 +18,16 @@ import sys
 import torch
 
 from neurofuzzy.fuzzy.controller_file import load_controller
+from neurofuzzy.shipped import resolve_path
 from neurofuzzy.world.evaluation import run_controller
-from neurofuzzy.world.navigation import DEFAULT_CONFIG
-from neurofuzzy.world.scenarios import SCENARIO_DIR, Scenarios, load_scenarios
+from neurofuzzy.world.navigation import DEFAULT_CONFIG, wrap_angle
+from neurofuzzy.world.scenarios import Scenarios, load_scenarios
 from neurofuzzy.world.simulator import Outcome
 from neurofuzzy.world.stress_suites import stress_kind
 
 
 def _deg(angle: float) -> float:
-    return math.degrees((angle + math.pi) % (2 * math.pi) - math.pi)
+    return math.degrees(float(wrap_angle(torch.tensor(angle))))
 
 
 def geometry(s: Scenarios, i: int) -> str:
@@ -43,10 +45,11 @@ def geometry(s: Scenarios, i: int) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python bench/trace_collisions.py", description=__doc__.split("\n")[0])
     ap.add_argument("controller", help="a controller file (controller.json)")
-    ap.add_argument("--suite", default="stress-test", help="a shipped suite's name or a scenario CSV")
+    ap.add_argument("--suite", default="shipped:scenarios/stress-test.csv", help="a scenario CSV (shipped:NAME: the "
+                    "shipped data)")
     ap.add_argument("--seconds", type=float, default=6.0, help="how long before contact to print")
     a = ap.parse_args(argv)
-    path = SCENARIO_DIR / f"{a.suite}.csv" if not a.suite.endswith(".csv") else a.suite
+    path = resolve_path(a.suite)
     suite = load_scenarios(path).to(dtype=torch.float64)
     layer = load_controller(a.controller).double()
     result = run_controller(layer, suite, DEFAULT_CONFIG, record=True)

@@ -96,9 +96,10 @@ class PartitionConstraints:
         if anchors is not None:
             anchors = tuple(float(a) for a in anchors)
             gaps = [b - a for a, b in itertools.pairwise(anchors)]
-            ends = len(anchors) == n_terms and (n_terms < 2 or (math.isclose(anchors[0], lo) and
-                                                                 math.isclose(anchors[-1], hi)))  # fmt: skip
-            if not ends or any(g < min_gap * (1 - 1e-9) for g in gaps):
+            spans = len(anchors) == n_terms and (
+                n_terms < 2 or (math.isclose(anchors[0], lo) and math.isclose(anchors[-1], hi))
+            )
+            if not spans or any(g < min_gap * (1 - 1e-9) for g in gaps):
                 raise ValueError(f"anchors must be {n_terms} centres from {lo:g} to {hi:g}, ordered and at least "
                                  f"{min_gap:g} apart, got {list(anchors)}")  # fmt: skip
         return PartitionConstraints(float(lo), float(hi), min_gap, k_lo, k_hi, pair_sum, anchors)
@@ -266,10 +267,8 @@ class SharedTermLayer(FuzzyLayerBase):
         floors = [float(min_crossing)] * self.n_inputs if isinstance(min_crossing, int | float) else list(min_crossing)
         if len(floors) != self.n_inputs or not all(0 <= f < 1 for f in floors):
             raise ValueError(f"min_crossing must be in [0, 1) for each of the {self.n_inputs} inputs, got {floors}")
-        anchors = self.anchors if self.anchors is not None else (None,) * self.n_inputs
         self.min_crossings = tuple(floors)
-        rows = zip(self.universes, self.term_counts, floors, anchors, strict=True)
-        self.constraints = tuple(PartitionConstraints.for_universe(lo, hi, t, f, a) for (lo, hi), t, f, a in rows)
+        self._build_constraints()
 
     def anchor_terms_(self, anchors: Sequence[Sequence[float]] | None = None) -> None:
         """Anchor every input's terms (:class:`PartitionConstraints` ``anchors``) at ``anchors`` (one sequence of
@@ -292,7 +291,13 @@ class SharedTermLayer(FuzzyLayerBase):
             raise ValueError(f"anchors: one sequence per input ({self.n_inputs}), got {len(anchors)}")
         else:
             self.anchors = tuple(tuple(float(a) for a in row) for row in anchors)
-        self.set_min_crossing(list(self.min_crossings))
+        self._build_constraints()
+
+    def _build_constraints(self) -> None:
+        """:attr:`constraints` from the universes, term counts, :attr:`min_crossings` and :attr:`anchors`."""
+        anchors = self.anchors if self.anchors is not None else (None,) * self.n_inputs
+        rows = zip(self.universes, self.term_counts, self.min_crossings, anchors, strict=True)
+        self.constraints = tuple(PartitionConstraints.for_universe(lo, hi, t, f, a) for (lo, hi), t, f, a in rows)
 
     def term_slice(self, m: int) -> slice:
         """Where input m's terms sit in ``term_centres`` / ``term_widths``."""

@@ -80,11 +80,12 @@ def _start_controller(cfg: RunConfig, dtype: torch.dtype, device: torch.device) 
                                   dtype=dtype, device=device, added_terms=cfg.controller.add_terms)  # fmt: skip
     except AddedTermError as e:
         raise ValueError(f"--add-terms {cfg.controller.add_terms}: {e}") from None
-    if layer.shares_terms and layer.constrained and cfg.controller.term_anchors:
-        layer.anchor_terms_()
-    if cfg.controller.min_crossing and layer.shares_terms and layer.constrained:
-        layer.set_min_crossing(cfg.controller.min_crossing)
-        layer.constrain_()
+    if layer.shares_terms and layer.constrained:
+        if cfg.controller.term_anchors:
+            layer.anchor_terms_()
+        if cfg.controller.min_crossing:
+            layer.set_min_crossing(cfg.controller.min_crossing)
+            layer.constrain_()
     return layer
 
 
