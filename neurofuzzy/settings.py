@@ -68,7 +68,8 @@ def setting(
         applies: ``section -> bool``: whether the setting is used with the section's other values; the command
             line refuses a setting given explicitly where it is not used (``applies_text`` says when it is).
         on_resume: ``refuse`` (a different value would change the result), ``extend`` (may grow on resume:
-            more epochs), ``apply`` (does not change the result: where to log, threads).
+            more epochs), ``apply`` (the given value is taken: where to log, and threads, which may change the
+            last bits of what follows).
         legacy: the value a saved configuration that predates the setting is read with (default: ``default``);
             give it when a new setting's default is not what older runs did.
     """
