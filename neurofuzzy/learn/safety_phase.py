@@ -61,7 +61,9 @@ class SafetySettings:
     tuning: bool = setting(True, "if the kept controller collides on a validation scenario, tune it with CMA-ES "
                            "on the safety suites (--safety-scenarios; never on validation) until they are "
                            "collision-free or the budget is spent", flag="--safety-tuning")  # fmt: skip
-    generations: int = setting(30, "CMA-ES generations at most for that tuning", "generations", minimum=1,
+    generations: int = setting(90, "CMA-ES generations at most for that tuning (90: without the expert the "
+                               "budget below is large and 30 left every run unsafe, docs/safety.md)",
+                               "generations", minimum=1,
                                flag="--safety-generations", applies=_enabled,
                                applies_text="--safety-tuning")  # fmt: skip
     sigma: float = setting(0.03, "its initial CMA-ES step size (theta units)", "1", exclusive_minimum=0,
