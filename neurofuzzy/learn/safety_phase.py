@@ -14,10 +14,11 @@ it has not seen. The search works on a *working set*: every safety scenario the 
 closer than the clearance target, plus a seeded sample of the others (so a fix of the hard cases is not paid for
 elsewhere); the best candidate on the working set is kept. Whenever it is safe there, it drives the whole tuning
 suites: safe there ends the phase, else the new unsafe scenarios join the working set and the search restarts
-from it. A generation budget (``--safety-generations``, sized to keep the default run within its time target)
-ends it otherwise. The validation suites are then driven again and the run reports what they say
-(:func:`validation_collisions`): ``metrics.json`` ``validation`` (collisions and near misses), the last line of
-``train.py`` (collisions), and with ``--require-safe`` exit status 3.
+from it. Otherwise a scenario-run budget (``--safety-budget``, a multiple of what the run simulated before, so the
+phase stays within the run's own time scale) or a generation cap (``--safety-generations``; it binds only where
+that budget is large, without the expert) ends it. The validation suites are then driven again and the run
+reports what they say (:func:`validation_collisions`): ``metrics.json`` ``validation`` (collisions and near
+misses), the last line of ``train.py`` (collisions), and with ``--require-safe`` exit status 3.
 
 Deterministic (seeded CMA-ES, seeded sample, a generation budget rather than a time budget), and resumable
 generation by generation: :meth:`SafetyPhase.run` takes the state :meth:`SafetyPhase.run` last handed to
