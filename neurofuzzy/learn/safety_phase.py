@@ -20,9 +20,9 @@ that budget is large, without the expert) ends it. The validation suites are the
 reports what they say (:func:`validation_collisions`): ``metrics.json`` ``validation`` (collisions and near
 misses), the last line of ``train.py`` (collisions), and with ``--require-safe`` exit status 3.
 
-Deterministic (seeded CMA-ES, seeded sample, a generation budget rather than a time budget), and resumable
-generation by generation: :meth:`SafetyPhase.run` takes the state :meth:`SafetyPhase.run` last handed to
-``save``.
+Deterministic (seeded CMA-ES, seeded sample, limits counted in scenario runs and generations, not seconds), and
+resumable generation by generation: :meth:`SafetyPhase.run` takes the state :meth:`SafetyPhase.run` last handed
+to ``save``.
 """
 
 from __future__ import annotations
