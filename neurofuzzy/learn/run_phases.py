@@ -8,6 +8,7 @@ from typing import Any
 
 from neurofuzzy.fuzzy.interpretability import interpretability_report
 from neurofuzzy.learn.aggregation import demo_share_weights, near_obstacle_weights
+from neurofuzzy.learn.floor_projection import project_onto_crossing_floor_
 from neurofuzzy.learn.round_step import backtrack
 from neurofuzzy.learn.run_report import _is_number, _non_finite_entries, _round_key
 from neurofuzzy.learn.run_state import TrainingStoppedError
@@ -190,16 +191,21 @@ class ClosedLoopPhases:
 
     def _project_onto_final_floor(self) -> bool:
         """``--final-min-crossing``: the kept controller projected onto that floor of every neighbouring pair's
-        crossing (its coverage); True when it was. Deterministic, so a resumed safety phase projects the same."""
+        crossing (its coverage), its consequents re-solved to keep its outputs on the training states
+        (:func:`~neurofuzzy.learn.floor_projection.project_onto_crossing_floor_`); True when it was. Deterministic,
+        and a controller already on the floor is left as it is, so a resumed safety phase projects the same."""
         floor = self.cfg.controller.final_min_crossing
         layer = self.layer
         if not floor or not (layer.shares_terms and layer.constrained):
             return False
         before = interpretability_report(layer)["inputs"]
-        layer.set_min_crossing(floor)
-        layer.constrain_()
+        data = self.current_data()
+        change = project_onto_crossing_floor_(layer, floor, data.inputs, data.weights)
         after = interpretability_report(layer)["inputs"]
         said = ", ".join(f"{k} {before[k]['coverage']:.3f} -> {after[k]['coverage']:.3f}" for k in after)
+        if change is not None:
+            said += (f"; the consequents re-solved to its outputs before on the {len(data)} training states: rms "
+                     f"change {change['projected_rms']:.2f} -> {change['resolved_rms']:.2f}")  # fmt: skip
         log.info("the kept controller projected onto a crossing floor of %g: coverage %s", floor, said)
         return True
 
