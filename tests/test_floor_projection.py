@@ -57,7 +57,8 @@ def test_the_floor_is_reached_and_the_resolved_consequents_fit_the_surface_befor
 
 
 def test_the_resolved_consequents_are_the_weighted_least_squares_optimum():
-    """At the optimum the autograd gradient of sum w (y - y_before)^2 with respect to every singleton vanishes (relative to the gradient at the plain projection's singletons)."""
+    """At the optimum the autograd gradient of sum w (y - y_before)^2 with respect to every singleton vanishes
+    (relative to the gradient at the plain projection's singletons)."""
     layer = narrowed_table_1()
     x, w = states_and_weights()
     surface = layer(x).detach()

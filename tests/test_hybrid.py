@@ -57,6 +57,25 @@ def test_more_unknowns_than_rows_gives_numpys_minimum_norm_solution():
     np.testing.assert_allclose(np.concatenate([r.numpy(), p.reshape(-1, 2).numpy()]), theta, rtol=1e-5, atol=1e-7)
 
 
+def test_a_ridge_solve_is_numpys_ridge_solution_and_the_same_bits_every_call():
+    """With ridge > 0 (full column rank) the solve is plain QR: numpy's closed-form ridge minimiser, and bit for bit
+    the same on every call (the CPU's default pivoted QR, gelsy, was not: runs were irreproducible)."""
+    layer = make_layer("gaussian", 0, "shared")
+    g = np.random.default_rng(5)
+    x = g.normal(size=(20000, 3))
+    y = np.sin(x[:, :2])
+    s = g.uniform(0.2, 2.0, 20000)
+    ridge = 1e-4
+    a = layer.firing_strengths(torch.tensor(x)).detach().numpy() * np.sqrt(s)[:, None]
+    theta_0 = layer.singletons.detach().numpy()
+    lam = ridge * np.square(a).sum() / a.shape[1]
+    theta = np.linalg.solve(a.T @ a + lam * np.eye(a.shape[1]), a.T @ (y * np.sqrt(s)[:, None]) + lam * theta_0)
+    solves = [least_squares_consequents(layer, torch.tensor(x), torch.tensor(y), torch.tensor(s), ridge)[0]
+              for _ in range(4)]  # fmt: skip
+    np.testing.assert_allclose(solves[0].numpy(), theta, rtol=1e-6, atol=1e-8)
+    assert all(torch.equal(r, solves[0]) for r in solves[1:])
+
+
 def test_a_rule_no_sample_fires_keeps_its_consequent():
     layer = grid_layer([0.0], [1.0], 3, membership="gaussian", order=1, dtype=torch.float64)
     with torch.no_grad():

@@ -48,7 +48,10 @@ def solve_ridge(
 
     With P <= B one least-squares problem on the stacked system [S^(1/2) A; sqrt(lam) I] (no normal equations,
     whose condition number is squared); with more unknowns than rows the same minimiser from the (B, B) dual
-    system theta_0 + A^T (A A^T + lam I)^-1 (Y - A theta_0).
+    system theta_0 + A^T (A A^T + lam I)^-1 (Y - A theta_0). With ``ridge > 0`` the stacked system has full
+    column rank, so it is solved by plain QR (LAPACK ``gels``): the CPU default, column-pivoted ``gelsy``, returns
+    results that differ in the last bits from one call to the next on the same input with torch's MKL, which made
+    a training run's bits depend on chance. With ``ridge = 0`` (a rank-deficient A possible) ``gelsy`` stays.
 
     Raises:
         FloatingPointError: ``a`` is not finite (LAPACK would fail with an internal error).
@@ -67,7 +70,8 @@ def solve_ridge(
         eye = torch.eye(n_cols, dtype=a.dtype, device=a.device)
         stacked_a = torch.cat([a, math.sqrt(lam) * eye])
         stacked_y = torch.cat([y, math.sqrt(lam) * theta_0])
-        return torch.linalg.lstsq(stacked_a, stacked_y).solution
+        driver = "gels" if ridge > 0 else None
+        return torch.linalg.lstsq(stacked_a, stacked_y, driver=driver).solution
     gram = a @ a.T + lam * torch.eye(n_rows, dtype=a.dtype, device=a.device)
     return theta_0 + a.T @ torch.linalg.solve(gram, y - a @ theta_0)
 
