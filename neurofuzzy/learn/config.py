@@ -97,12 +97,12 @@ class ControllerConfig:
                                   "(0: the 0.0625 the width bounds give; 0.25 cost safety on the validation "
                                   "suites, docs/interpretability.md)", "1", minimum=0, exclusive_maximum=1,
                                   applies=_constrained, applies_text="--terms shared --constraints")  # fmt: skip
-    final_min_crossing: float = setting(0.0, "after the rounds (and --tune) the kept controller is projected onto "
-                                        "this crossing floor on every input, and the safety phase repairs what "
-                                        "that costs on the safety suites (0: off; 0.25 raised theta_obs coverage "
-                                        "0.23 -> 0.34 for 1 validation collision in 900, docs/safety.md)", "1",
-                                        minimum=0, exclusive_maximum=1, applies=_constrained,
-                                        applies_text="--terms shared --constraints")  # fmt: skip
+    final_min_crossing: float = setting(0.25, "after the rounds (and --tune) the kept controller is projected "
+                                        "onto this crossing floor on every input (its coverage), its consequents "
+                                        "re-solved to keep its outputs on the training states, and the safety "
+                                        "phase repairs what is left on the safety suites (0: off; docs/safety.md)",
+                                        "1", minimum=0, exclusive_maximum=1, applies=_constrained,
+                                        applies_text="--terms shared --constraints", legacy=0.0)  # fmt: skip
 
     add_terms: str = setting("", "more named terms before training, comma-separated INPUT:AFTER:NAME: e.g. "
                              "d_obs:S:MS puts a fourth d_obs term MS midway between S and M, its table row "
