@@ -51,8 +51,8 @@ def test_the_floor_is_reached_and_the_resolved_consequents_fit_the_surface_befor
     torch.testing.assert_close(layer.term_widths, plain.term_widths, rtol=0, atol=1e-12)
     assert change["resolved_rms"] < 0.8 * change["projected_rms"]
     assert change["projected_rms"] > 0.5  # the projection did move the surface (degrees)
-    # the reported rms is the independent rms of the two layers' outputs
-    plain_rms = float((plain(x).detach() - surface).square().mean().sqrt())
+    # the reported rms is the weighted rms of the two layers' outputs, computed here independently
+    plain_rms = float(((w * (plain(x).detach() - surface).squeeze(1) ** 2).sum() / w.sum()).sqrt())
     assert abs(change["projected_rms"] - plain_rms) < 1e-9
 
 

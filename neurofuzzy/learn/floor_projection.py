@@ -25,8 +25,13 @@ from neurofuzzy.learn.least_squares import least_squares_consequents, set_conseq
 RIDGE = 1e-6
 
 
-def _rms(a: torch.Tensor, b: torch.Tensor) -> float:
-    return float((a - b).square().mean().sqrt())
+def _rms(a: torch.Tensor, b: torch.Tensor, weights: torch.Tensor | None) -> float:
+    """The (weighted) rms of ``a - b`` ``(B, K)`` over B rows: the quantity the re-solve minimises."""
+    squared = (a - b).square().sum(-1)
+    if weights is None:
+        return float(squared.mean().sqrt())
+    w = weights.to(squared)
+    return float(((w * squared).sum() / w.sum()).sqrt())
 
 
 @torch.no_grad()
@@ -38,10 +43,10 @@ def project_onto_crossing_floor_(
     ``ridge`` relative, :mod:`neurofuzzy.learn.least_squares`), then apply the layer's constraints again (the
     singletons' universe).
 
-    Returns the rms change of the outputs over ``states`` (output units, degrees for the robot) after the
-    projection alone (``"projected_rms"``) and after the consequents are re-solved (``"resolved_rms"``), or None
-    when the layer already satisfies the floor: it is then left exactly as it was, so a resumed run that projects
-    its already projected controller again changes nothing.
+    Returns the rms change of the outputs over ``states``, weighted by ``weights`` as the re-solve is (output
+    units, degrees for the robot), after the projection alone (``"projected_rms"``) and after the consequents
+    are re-solved (``"resolved_rms"``); or None when the layer already satisfies the floor: it is then left
+    exactly as it was, so a resumed run that projects its already projected controller again changes nothing.
     """
     before = {k: v.clone() for k, v in layer.state_dict().items()}
     surface = layer(states)
@@ -49,7 +54,7 @@ def project_onto_crossing_floor_(
     layer.constrain_()
     if all(torch.equal(before[k], v) for k, v in layer.state_dict().items()):
         return None
-    projected_rms = _rms(layer(states), surface)
+    projected_rms = _rms(layer(states), surface, weights)
     set_consequents_(layer, *least_squares_consequents(layer, states, surface, weights, ridge))
     layer.constrain_()
-    return {"projected_rms": projected_rms, "resolved_rms": _rms(layer(states), surface)}
+    return {"projected_rms": projected_rms, "resolved_rms": _rms(layer(states), surface, weights)}

@@ -204,8 +204,9 @@ class ClosedLoopPhases:
         after = interpretability_report(layer)["inputs"]
         said = ", ".join(f"{k} {before[k]['coverage']:.3f} -> {after[k]['coverage']:.3f}" for k in after)
         if change is not None:
-            said += (f"; the consequents re-solved to its outputs before on the {len(data)} training states: rms "
-                     f"change {change['projected_rms']:.2f} -> {change['resolved_rms']:.2f}")  # fmt: skip
+            said += (f"; the consequents re-solved to its outputs before on the {len(data)} training states: "
+                     f"weighted rms change {change['projected_rms']:.2f} -> {change['resolved_rms']:.2f} "
+                     "deg")  # fmt: skip
         log.info("the kept controller projected onto a crossing floor of %g: coverage %s", floor, said)
         return True
 
