@@ -8,9 +8,10 @@ are projected the consequents are solved again, by weighted ridge least squares
 the controller *before* the projection on the run's training states (demonstrations and aggregated samples, with
 their sample weights). The safety phase then repairs, on the safety suites, what is left.
 
-On the human-like demonstrator's drives (seed 0, docs/safety.md) the projection alone changes the steering by an
-rms 2.92° over the training states and the re-solved consequents bring that to 2.48°; the kept controller's
-validation collisions after the projection drop from 49 to 21 of 900, and the safety phase ends with none.
+On the default run's training states the projection alone changes the steering by a weighted rms of 4.44°, and
+the re-solved consequents bring that to 3.30°. On the human-like demonstrator's drives (seed 0, docs/safety.md)
+the kept controller's validation collisions right after the projection drop from 49 to 21 of 900, and the safety
+phase ends with none instead of 4.
 """
 
 from __future__ import annotations
