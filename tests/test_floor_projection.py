@@ -30,6 +30,14 @@ def states_and_weights(n=4000):
     return torch.stack([theta, d], 1), weights
 
 
+def plain_projection(layer, floor):
+    """A copy of ``layer`` projected onto ``floor`` by the layer's own constraints only (no re-solve)."""
+    plain = copy.deepcopy(layer)
+    plain.set_min_crossing(floor)
+    plain.constrain_()
+    return plain
+
+
 def coverage(layer):
     return {k: v["coverage"] for k, v in interpretability_report(layer)["inputs"].items()}
 
@@ -39,9 +47,7 @@ def test_the_floor_is_reached_and_the_resolved_consequents_fit_the_surface_befor
     assert coverage(layer)["theta_obs"] < 0.3
     x, w = states_and_weights()
     surface = layer(x).detach()
-    plain = copy.deepcopy(layer)
-    plain.set_min_crossing(0.45)
-    plain.constrain_()
+    plain = plain_projection(layer, 0.45)
 
     change = project_onto_crossing_floor_(layer, 0.45, x, w)
 
@@ -62,9 +68,7 @@ def test_the_resolved_consequents_are_the_weighted_least_squares_optimum():
     layer = narrowed_table_1()
     x, w = states_and_weights()
     surface = layer(x).detach()
-    plain = copy.deepcopy(layer)
-    plain.set_min_crossing(0.45)
-    plain.constrain_()
+    plain = plain_projection(layer, 0.45)
     project_onto_crossing_floor_(layer, 0.45, x, w)
 
     def gradient(model):

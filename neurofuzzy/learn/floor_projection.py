@@ -16,8 +16,11 @@ phase ends with none instead of 4.
 
 from __future__ import annotations
 
+import math
+
 import torch
 
+from neurofuzzy.fuzzy.equations import weighted_loss
 from neurofuzzy.fuzzy.shared_layer import SharedTermLayer
 from neurofuzzy.learn.least_squares import least_squares_consequents, set_consequents_
 
@@ -27,12 +30,11 @@ RIDGE = 1e-6
 
 
 def _rms(a: torch.Tensor, b: torch.Tensor, weights: torch.Tensor | None) -> float:
-    """The (weighted) rms of ``a - b`` ``(B, K)`` over B rows: the quantity the re-solve minimises."""
-    squared = (a - b).square().sum(-1)
-    if weights is None:
-        return float(squared.mean().sqrt())
-    w = weights.to(squared)
-    return float(((w * squared).sum() / w.sum()).sqrt())
+    """The weighted rms of ``a - b`` ``(B, K)`` over B rows, sqrt(2 V / mean(w)) from the fit's own loss V
+    (:func:`~neurofuzzy.fuzzy.equations.weighted_loss`): the quantity the re-solve minimises."""
+    w = None if weights is None else weights.to(a)
+    mean_weight = 1.0 if w is None else float(w.mean())
+    return math.sqrt(2 * float(weighted_loss(a, b, w)) / mean_weight)
 
 
 @torch.no_grad()
