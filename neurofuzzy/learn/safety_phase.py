@@ -85,9 +85,9 @@ class SafetySettings:
                              f"{SHIPPED}scenarios/stress-train-large.csv", "scenario suites (comma-separated) the "
                              "safety tuning drives ('': those of --tune-scenarios)", metavar="PATHS", legacy="",
                              flag="--safety-scenarios", applies=_enabled, applies_text="--safety-tuning")  # fmt: skip
-    budget: float = setting(6.0, "and at most this many times the scenario runs the run has simulated so far "
-                            "(aggregation, validation, --tune): the run's time target, deterministic (6: "
-                            "docs/safety.md, the budget that was doubled)", "1",
+    budget: float = setting(12.0, "and at most this many times the scenario runs the run has simulated so far "
+                            "(aggregation, validation, --tune): the run's time target, deterministic (12: "
+                            "docs/safety.md, the budget doubled again)", "1",
                             exclusive_minimum=0, flag="--safety-budget", applies=_enabled,
                             applies_text="--safety-tuning")  # fmt: skip
     require_safe: bool = setting(False, "exit with status 3 when the final controller still collides on a "
