@@ -8,10 +8,11 @@ For every demonstrator (:mod:`neurofuzzy.world.demonstrators`), seed and mode, 3
 settings (mode ``expert``: the scripted expert in the loop, 10 aggregation rounds; mode ``none``:
 ``--aggregate 0 --tune cmaes``, no expert), and the kept controller drives the **test** suites (one obstacle,
 cluttered, stress; reporting only, nothing is chosen on them): success, collisions, timeouts, SPL and the
-worst clearance per suite, the theta_obs and d_obs coverage, the validation range over the rounds and the run's
-time. Prints a markdown table (the README's) and writes ``results.json`` and one interpretability figure per
-run (``<who>-s<seed>-<mode>.png``, :func:`neurofuzzy.views.controller_plots.plot_interpretability`) into
-``--out``. Threads are pinned (``--threads``, default 1); runs are sequential.
+worst clearance per suite, the theta_obs and d_obs coverage, the validation range over the rounds, the kept
+controller's validation collisions (``metrics.json``'s ``validation``) and the run's time. Prints a markdown table
+(the README's) and writes ``results.json`` and one interpretability figure per run (``<who>-s<seed>-<mode>.png``,
+:func:`neurofuzzy.views.controller_plots.plot_interpretability`) into ``--out``. Threads are pinned (``--threads``,
+default 1); runs are sequential.
 """
 
 from __future__ import annotations
@@ -72,7 +73,7 @@ def figure(controller_path: Path, png: Path, title: str) -> None:
 def row(r: dict) -> str:
     cells = [r["who"], str(r["seed"]), r["mode"]]
     if r.get("error"):
-        return "| " + " | ".join(cells) + f" | failed: {r['error']} |" + " |" * 5
+        return "| " + " | ".join(cells) + f" | failed: {r['error']} |" + " |" * 6
     for suite in TEST_SUITES:
         f = r["test"][suite]
         cells.append(f"{100 * f['success_rate']:.1f} / {100 * f['collision_rate']:.1f} / {100 * f['timeout_rate']:.1f}"
@@ -81,13 +82,16 @@ def row(r: dict) -> str:
     cells.append(f"{cov['theta_obs']:.2f} / {cov['d_obs']:.2f}")
     rounds = r.get("validation_range")
     cells.append(f"{100 * rounds[0]:.1f}–{100 * rounds[1]:.1f}" if rounds else "–")
+    kept = r.get("validation")
+    cells.append(f"{kept['collisions']} of {kept['scenarios']}" if kept else "–")
     cells.append(f"{r['wall_s']:.0f}")
     return "| " + " | ".join(cells) + " |"
 
 
 HEADER = (
     "| demonstrator | seed | expert | one obstacle: success / coll. / timeout % / SPL / worst clear. | cluttered "
-    "| stress | coverage θ / d | validation over rounds % | s |\n|---|---|---|---|---|---|---|---|---|"
+    "| stress | coverage θ / d | validation over rounds % | kept: validation collisions | s |\n"
+    "|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
