@@ -62,8 +62,9 @@ class SafetySettings:
     tuning: bool = setting(True, "if the kept controller collides on a validation scenario, tune it with CMA-ES "
                            "on the safety suites (--safety-scenarios; never on validation) until they are "
                            "collision-free or the budget is spent", flag="--safety-tuning")  # fmt: skip
-    generations: int = setting(90, "CMA-ES generations at most for that tuning (90: without the expert the "
-                               "budget below is large and 30 left every run unsafe, docs/safety.md)",
+    generations: int = setting(150, "CMA-ES generations at most for that tuning (150: without the expert the "
+                               "budget below is large; 30 left every run unsafe on validation and 90 stopped 8 of "
+                               "21, docs/safety.md)",
                                "generations", minimum=1,
                                flag="--safety-generations", applies=_enabled,
                                applies_text="--safety-tuning")  # fmt: skip
