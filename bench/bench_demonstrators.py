@@ -70,10 +70,20 @@ def figure(controller_path: Path, png: Path, title: str) -> None:
     fig.savefig(png, dpi=60)
 
 
+HEADER = (
+    "| demonstrator | seed | expert | one obstacle: success / coll. / timeout % / SPL / worst clear. | cluttered "
+    "| stress | coverage θ / d | validation over rounds % | kept: validation collisions | s |\n"
+    "|---|---|---|---|---|---|---|---|---|---|"
+)
+
+
+COLUMNS = HEADER.splitlines()[0].count("|") - 1
+
+
 def row(r: dict) -> str:
     cells = [r["who"], str(r["seed"]), r["mode"]]
     if r.get("error"):
-        return "| " + " | ".join(cells) + f" | failed: {r['error']} |" + " |" * 6
+        return "| " + " | ".join(cells) + f" | failed: {r['error']} |" + " |" * (COLUMNS - len(cells) - 1)
     for suite in TEST_SUITES:
         f = r["test"][suite]
         cells.append(f"{100 * f['success_rate']:.1f} / {100 * f['collision_rate']:.1f} / {100 * f['timeout_rate']:.1f}"
@@ -86,13 +96,6 @@ def row(r: dict) -> str:
     cells.append(f"{kept['collisions']} of {kept['scenarios']}" if kept else "–")
     cells.append(f"{r['wall_s']:.0f}")
     return "| " + " | ".join(cells) + " |"
-
-
-HEADER = (
-    "| demonstrator | seed | expert | one obstacle: success / coll. / timeout % / SPL / worst clear. | cluttered "
-    "| stress | coverage θ / d | validation over rounds % | kept: validation collisions | s |\n"
-    "|---|---|---|---|---|---|---|---|---|---|"
-)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,7 +2,7 @@
 test module (fixtures shared by several modules are in conftest.py).
 
 - command lines run in-process and what they leave: ``run_cli``, ``assert_one_line``, ``error_line``, ``tree``,
-  ``snapshot``, ``strict_json``;
+  ``snapshot``, ``strict_json``; a ``bench/`` script as a module: ``bench_script``;
 - data files: ``DEMO``, ``demo_frame``, ``SCENARIO_HEADER`` and ``ID_HEADER`` (with the id column),
   ``GOOD_ROW``, ``write_text``, ``bad_scenario_files``;
 - the six-drive training run (the ``small_world`` fixture): ``small_config``, ``quick_args``, ``InterruptAt``;
@@ -15,6 +15,7 @@ test module (fixtures shared by several modules are in conftest.py).
 from __future__ import annotations
 
 import functools
+import importlib.util
 import itertools
 import json
 import os
@@ -40,6 +41,14 @@ REPO = Path(__file__).resolve().parents[1]
 DEMO = sorted((REPO / "data" / "demos").glob("train-*.csv"))[0]
 
 # --- command lines and what they leave on disk ------------------------------------------------------------------
+
+
+def bench_script(name: str):
+    """``bench/<name>.py`` loaded as a module (the bench folder is not a package)."""
+    spec = importlib.util.spec_from_file_location(name, REPO / "bench" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def run_cli(main, argv, capsys) -> tuple[int, str, str]:

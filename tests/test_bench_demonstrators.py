@@ -1,16 +1,6 @@
 """bench/bench_demonstrators.py's table: one cell per header column, the kept controller's validation collisions."""
 
-import importlib.util
-from pathlib import Path
-
-SCRIPT = Path(__file__).resolve().parents[1] / "bench" / "bench_demonstrators.py"
-
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("bench_demonstrators", SCRIPT)
-    bench = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench)
-    return bench
+from tests.support import bench_script
 
 
 def _cells(line: str) -> list[str]:
@@ -25,7 +15,7 @@ def _record(validation_range, validation) -> dict:
 
 
 def test_a_row_names_the_validation_collisions_in_its_own_column():
-    bench = _bench()
+    bench = bench_script("bench_demonstrators")
     header = _cells(bench.HEADER.splitlines()[0])
     cells = _cells(bench.row(_record(None, {"collisions": 3, "scenarios": 900})))
     assert len(cells) == len(header)
@@ -37,7 +27,7 @@ def test_a_row_names_the_validation_collisions_in_its_own_column():
 
 
 def test_rounds_and_missing_validation_and_failed_runs_keep_the_columns():
-    bench = _bench()
+    bench = bench_script("bench_demonstrators")
     n = len(_cells(bench.HEADER.splitlines()[0]))
     with_rounds = _cells(bench.row(_record([0.789, 0.997], None)))
     assert with_rounds[-3:] == ["78.9–99.7", "–", "61"]

@@ -1,8 +1,5 @@
 """bench/trace_collisions.py names each collision and shows the steps before it."""
 
-import importlib.util
-from pathlib import Path
-
 import torch
 
 from neurofuzzy.fuzzy.controller_file import paper_controller
@@ -11,14 +8,11 @@ from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.navigation import DEFAULT_CONFIG
 from neurofuzzy.world.scenarios import SCENARIO_DIR, load_scenarios, save_scenarios
 from neurofuzzy.world.simulator import Outcome
-
-SCRIPT = Path(__file__).resolve().parents[1] / "bench" / "trace_collisions.py"
+from tests.support import bench_script
 
 
 def test_every_collision_is_named_with_the_steps_before_contact(tmp_path, capsys):
-    spec = importlib.util.spec_from_file_location("trace_collisions", SCRIPT)
-    trace = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(trace)
+    trace = bench_script("trace_collisions")
     blind = paper_controller(dtype=torch.float64)
     with torch.no_grad():
         blind.singletons.zero_()  # no repulsion: the robot drives at the goal, through what is in the way
