@@ -68,7 +68,8 @@ class SafetySettings:
                                "generations", minimum=1,
                                flag="--safety-generations", applies=_enabled,
                                applies_text="--safety-tuning")  # fmt: skip
-    sigma: float = setting(0.03, "its initial CMA-ES step size (theta units)", "1", exclusive_minimum=0,
+    sigma: float = setting(0.1, "its initial CMA-ES step size (theta units; 0.1: with 0.03 the searches that "
+                           "spent the cap were stuck, docs/safety.md)", "1", exclusive_minimum=0,
                            flag="--safety-sigma", applies=_enabled, applies_text="--safety-tuning")  # fmt: skip
     sample: int = setting(50, "working set beside the collisions: this many closest passes under the clearance "
                           "target and this many other safety scenarios",
