@@ -74,17 +74,7 @@ def test_require_safe_exits_3_after_trying_the_safety_tuning(unsafe_world, tmp_p
     assert tuning["tuning_collisions_before"] == 1 and tuning["tuning_scenarios"] == 2
     assert tuning["generations"] == 2 and "2 generations" in tuning["stopped"]
     assert validation["collisions"] == 1  # the unavoidable one: reported, not hidden
-    assert tuning["sigma"] == 0.03  # --safety-sigma 0 after an imitation-only fit (--aggregate 0)
-
-
-def test_safety_sigma_0_is_chosen_by_what_came_before():
-    s = SafetySettings()
-    assert s.sigma == 0 and s.resolved(after_aggregation=True).sigma == 0.1
-    assert s.resolved(after_aggregation=False).sigma == 0.03
-    assert SafetySettings(sigma=0.2).resolved(after_aggregation=False).sigma == 0.2
-    phase = SafetyPhase(build_controller("shared", True, dtype=torch.float64), s,
-                        load_scenarios_text(HEADER + FREE), DEFAULT_CONFIG, seed=0)  # fmt: skip
-    assert phase.settings.sigma == 0.1  # built outside a run: the default run's step
+    assert tuning["sigma"] == 0.1  # the step it used: the default, --safety-sigma 0.1
 
 
 def test_a_safe_controller_prints_no_warning_and_exits_0(unsafe_world, tmp_path, capsys):

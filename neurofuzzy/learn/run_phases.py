@@ -234,8 +234,7 @@ class ClosedLoopPhases:
             log.info("the kept controller collides in %d of %d validation scenarios and passes closer than %g in %d "
                      "more: safety tuning on the safety suites (%d scenarios)", st.validation["collisions"], len(val),
                      margin, st.validation["near_misses"], len(self.inputs.safety_scenarios))  # fmt: skip
-            safety = cfg.safety.resolved(after_aggregation=cfg.aggregation.rounds > 0)
-            phase = SafetyPhase(self.layer, safety, self.inputs.safety_scenarios, cfg.robot, cfg.seed,
+            phase = SafetyPhase(self.layer, cfg.safety, self.inputs.safety_scenarios, cfg.robot, cfg.seed,
                                 margin=cfg.validation.clearance_target)  # fmt: skip
 
             def save(state: dict[str, Any]) -> None:

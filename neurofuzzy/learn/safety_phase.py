@@ -27,7 +27,6 @@ to ``save``.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -52,14 +51,6 @@ log = logging.getLogger("neurofuzzy.train")
 UNSAFE_EXIT = 3
 
 
-#: The safety phase's initial CMA-ES step (theta units) for ``--safety-sigma 0``, by what came before it. Chosen on
-#: validation over the 21 benchmark runs of each kind (docs/safety.md, "The safety step"): after aggregation 0.1
-#: took validation collisions from 6 to 3 of 18,900 and every phase ended safe in 3-11 generations (0.03: 14-63);
-#: after an imitation-only fit and CMA-ES (no expert) 0.1 ended every phase sooner but left at least as many
-#: validation collisions (the reruns: 9 -> 9 on the 11 runs that had any), and runs with none fewer (6 -> 3).
-AUTO_SAFETY_SIGMA = {"aggregated": 0.1, "imitation": 0.03}
-
-
 def _enabled(cfg: SafetySettings) -> bool:
     return cfg.tuning
 
@@ -77,8 +68,9 @@ class SafetySettings:
                                "generations", minimum=1,
                                flag="--safety-generations", applies=_enabled,
                                applies_text="--safety-tuning")  # fmt: skip
-    sigma: float = setting(0.0, "its initial CMA-ES step size (theta units); 0: 0.1 after aggregation, 0.03 after "
-                           "an imitation-only fit (chosen on validation, docs/safety.md)", "1", minimum=0, legacy=0.03,
+    sigma: float = setting(0.1, "its initial CMA-ES step size (theta units; 0.1: with 0.03 the searches stalled "
+                           "and left more collisions on fresh validation draws, docs/safety.md)", "1",
+                           exclusive_minimum=0,
                            flag="--safety-sigma", applies=_enabled, applies_text="--safety-tuning")  # fmt: skip
     sample: int = setting(50, "working set beside the collisions: this many closest passes under the clearance "
                           "target and this many other safety scenarios",
@@ -106,12 +98,6 @@ class SafetySettings:
 
     def __post_init__(self) -> None:
         check_fields(self)
-
-    def resolved(self, after_aggregation: bool) -> SafetySettings:
-        """These settings with ``sigma = 0`` replaced by its :data:`AUTO_SAFETY_SIGMA` value for the run."""
-        if self.sigma:
-            return self
-        return dataclasses.replace(self, sigma=AUTO_SAFETY_SIGMA["aggregated" if after_aggregation else "imitation"])
 
     def cost(self, near_miss: float = 0.0) -> TaskCost:
         """The phase's task cost; ``near_miss`` (units): passes closer than this count as collisions."""
@@ -172,8 +158,6 @@ class SafetyPhase:
         margin: float = 1.0,
         parametrisation: Parametrisation | None = None,
     ) -> None:
-        if not settings.sigma:  # a phase built outside a run: the default run's step
-            settings = settings.resolved(after_aggregation=True)
         self.controller, self.settings, self.robot, self.seed, self.margin = controller, settings, robot, seed, margin
         self.scenarios = scenarios.to("cpu", torch.float64)
         self.param = parametrisation if parametrisation is not None else parametrisation_for(controller)
