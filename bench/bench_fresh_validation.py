@@ -25,6 +25,7 @@ import torch
 
 from neurofuzzy.atomic import write_text_atomic
 from neurofuzzy.fuzzy.controller_file import load_controller
+from neurofuzzy.learn.safety_phase import SafetySettings, validation_collisions
 from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.navigation import RobotConfig
 from neurofuzzy.world.scenario_generators import generate_cluttered, generate_scenarios
@@ -32,7 +33,7 @@ from neurofuzzy.world.scenarios import Scenarios
 from neurofuzzy.world.simulator import Outcome
 from neurofuzzy.world.stress_suites import solvable_stress
 
-NEAR_MISS = 0.5  # units: the safety phase's default margin
+NEAR_MISS = SafetySettings().margin  # units: the safety phase's default margin
 
 
 def fresh_suites(stress: int, cluttered: int, one: int, seed: int) -> dict[str, Scenarios]:
@@ -47,9 +48,8 @@ def drive(controller: torch.nn.Module, scenarios: Scenarios, config: RobotConfig
     t0 = time.perf_counter()
     with torch.no_grad():
         r = run_controller(controller, scenarios, config)
-    collided = r.outcome == Outcome.COLLISION
-    near = ~collided & (r.min_clearance < NEAR_MISS)
-    return {"n": len(scenarios), "coll": int(collided.sum()), "near": int(near.sum()),
+    counts = validation_collisions(None, scenarios, config, result=r, margin=NEAR_MISS)
+    return {"n": len(scenarios), "coll": counts["collisions"], "near": counts["near_misses"],
             "to": int((r.outcome == Outcome.TIMEOUT).sum()), "s": round(time.perf_counter() - t0, 1)}  # fmt: skip
 
 
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     config = RobotConfig()
     out = {}
     for path in a.controllers:
-        layer = load_controller(path).double()
+        layer = load_controller(path, dtype=torch.float64)
         out[path] = {name: drive(layer, scenarios, config) for name, scenarios in suites.items()}
         print(path, json.dumps(out[path]), flush=True)
     if a.json:

@@ -4,7 +4,7 @@ import json
 
 import torch
 
-from neurofuzzy.fuzzy.controller_file import paper_controller
+from neurofuzzy.fuzzy.controller_file import PAPER_CONTROLLER_PATH, paper_controller
 from neurofuzzy.world.navigation import DEFAULT_CONFIG
 from neurofuzzy.world.scenarios import SCENARIO_DIR, load_scenarios
 from tests.support import bench_script
@@ -24,13 +24,13 @@ def test_the_fresh_suites_have_the_sizes_asked_and_share_no_scenario_with_the_sh
             assert not _starts(suites[kind]) & _starts(load_scenarios(SCENARIO_DIR / name)), (kind, name)
 
 
-def test_the_counts_add_up_and_land_in_the_json(tmp_path, capsys):
+def test_the_counts_add_up_and_land_in_the_json(tmp_path):
     bench = bench_script("bench_fresh_validation")
     suite = bench.fresh_suites(30, 6, 6, seed=11)["stress"]
     counts = bench.drive(paper_controller(dtype=torch.float64), suite, DEFAULT_CONFIG)
     assert counts["n"] == 30 and 0 <= counts["coll"] + counts["near"] + counts["to"] <= 30
     assert counts["coll"] > 0  # the untrained table collides in some stress draws (3 of these 30)
-    shipped = str(SCENARIO_DIR.parent / "paper_controller.json")
+    shipped = str(PAPER_CONTROLLER_PATH)
     out = tmp_path / "fresh.json"
     argv = [shipped, "--stress", "30", "--cluttered", "6", "--one", "6", "--seed", "11", "--json", str(out)]
     assert bench.main(argv) == 0
