@@ -14,7 +14,11 @@ it has not seen. The search works on a *working set*: every safety scenario the 
 closer than the clearance target, plus a seeded sample of the others (so a fix of the hard cases is not paid for
 elsewhere); the best candidate on the working set is kept. Whenever it is safe there, it drives the whole tuning
 suites: safe there ends the phase, else the new unsafe scenarios join the working set and the search restarts
-from it. Otherwise a scenario-run budget (``--safety-budget``, a multiple of what the run simulated before, so the
+from it. When the safety suites are safe and ``--safety-extra`` asks for it, fresh draws of the stress and
+several-disc generators (seeds no shipped suite uses) join them, once, if the budget covers 100 looks at the
+joined suites (without the expert in the loop it does; with it, it does not), and the search goes on from the
+unsafe draws: a controller safe on 2,100 scenarios still collides in about 1 of 2,000 it has not seen.
+Otherwise a scenario-run budget (``--safety-budget``, a multiple of what the run simulated before, so the
 phase stays within the run's own time scale) or a generation cap (``--safety-generations``; it binds only where
 that budget is large, without the expert) ends it. The validation suites are then driven again and the run
 reports what they say (:func:`validation_collisions`): ``metrics.json`` ``validation`` (collisions and near
@@ -42,10 +46,17 @@ from neurofuzzy.settings import check_fields, setting
 from neurofuzzy.shipped import SHIPPED
 from neurofuzzy.world.evaluation import run_controller
 from neurofuzzy.world.navigation import RobotConfig
+from neurofuzzy.world.scenario_generators import generate_cluttered
 from neurofuzzy.world.scenarios import Scenarios
 from neurofuzzy.world.simulator import Outcome, SimulationResult
+from neurofuzzy.world.stress_suites import solvable_stress
 
 log = logging.getLogger("neurofuzzy.train")
+
+#: Seeds of the fresh draws that join the safety suites (:attr:`SafetySettings.extra`).
+EXTRA_STRESS_SEED, EXTRA_CLUTTERED_SEED = 40, 41
+#: The draws join only when the phase's budget covers this many looks at the joined suites.
+EXTRA_LOOKS = 100
 
 #: Exit status of ``train.py --require-safe`` when the final controller still collides on validation.
 UNSAFE_EXIT = 3
@@ -93,6 +104,11 @@ class SafetySettings:
                             "docs/safety.md, the budget doubled again)", "1",
                             exclusive_minimum=0, flag="--safety-budget", applies=_enabled,
                             applies_text="--safety-tuning")  # fmt: skip
+    extra: int = setting(0, "fresh stress draws (seed 40, and a sixth as many several-disc draws, seed 41) that "
+                         "join the safety suites once they are safe, when the budget covers 100 looks at the joined "
+                         "suites; the tuning then goes on until they are safe too (0: off)",
+                         "scenarios", minimum=0, flag="--safety-extra", applies=_enabled,
+                         applies_text="--safety-tuning")  # fmt: skip
     require_safe: bool = setting(False, "exit with status 3 when the final controller still collides on a "
                                  "validation scenario", flag="--require-safe")  # fmt: skip
 
@@ -159,7 +175,8 @@ class SafetyPhase:
         parametrisation: Parametrisation | None = None,
     ) -> None:
         self.controller, self.settings, self.robot, self.seed, self.margin = controller, settings, robot, seed, margin
-        self.scenarios = scenarios.to("cpu", torch.float64)
+        self.base = self.scenarios = scenarios.to("cpu", torch.float64)
+        self.budget = float("inf")
         self.param = parametrisation if parametrisation is not None else parametrisation_for(controller)
         self._last_drive: tuple[tuple[str, bytes], tuple[torch.Tensor, torch.Tensor]] | None = None
 
@@ -197,6 +214,26 @@ class SafetyPhase:
         sample = easy[torch.randperm(len(easy), generator=g)[: self.settings.sample]]
         return sorted(torch.nonzero(hard).flatten().tolist() + sample.tolist())
 
+    def extra_suites(self) -> Scenarios:
+        """The fresh draws :attr:`SafetySettings.extra` asks for (float64, CPU): stress (seed 40) and a sixth as
+        many several-disc scenarios (seed 41). Seeds apart from every shipped suite's (1-3, 11-13, 30-32) and from
+        ``bench/bench_fresh_validation.py``'s."""
+        n = self.settings.extra
+        parts = [solvable_stress(n, seed=EXTRA_STRESS_SEED, prefix="safety-extra-")]
+        if n // 6:
+            parts.append(generate_cluttered(n // 6, seed=EXTRA_CLUTTERED_SEED, prefix="safety-extra-c"))
+        return Scenarios.concat(parts).to("cpu", torch.float64)
+
+    def _extend(self) -> None:
+        """The safety suites become the shipped ones followed by the fresh draws (indices of the first stay)."""
+        self.scenarios = Scenarios.concat([self.base, self.extra_suites()]).to("cpu", torch.float64)
+        self._last_drive = None
+
+    def _can_extend(self, st: dict[str, Any]) -> bool:
+        n = self.settings.extra
+        joined = len(self.base) + n + n // 6
+        return n > 0 and not st.get("extended", False) and self.budget >= EXTRA_LOOKS * joined
+
     def _tuner(self, working: list[int], start: torch.Tensor, restart: int, margin: float) -> CMAESTuner:
         self.param.load(start)
         s = self.settings
@@ -223,6 +260,18 @@ class SafetyPhase:
                          self.settings.margin)  # fmt: skip
                 return True
             st["stage"] = 1  # no pass under the margin either
+        if self._can_extend(st):
+            self._extend()
+            st["extended"] = True
+            outcome, clearance = self._drive_all(theta)
+            st["runs"] += len(self.scenarios)
+            unsafe = (outcome == Outcome.COLLISION) | (clearance < self._margin(st))
+            log.info("safety tuning: the safety suites are safe; %d fresh draws join them, unsafe in %d",
+                     len(self.scenarios) - len(self.base), int(unsafe.sum()))  # fmt: skip
+            if bool(unsafe.any()):
+                st.update(working=sorted(set(self._working_set(outcome, clearance)) | set(st["working"])),
+                          restart=st["restart"] + 1, tuner=None)  # fmt: skip
+                return True
         st.update(tuner=None, stopped=f"the safety suites are safe ({self._safe_text(st)})")
         return False
 
@@ -237,9 +286,11 @@ class SafetyPhase:
         ``working_set`` size, ``runs`` spent, ``tuning_collisions_before`` / ``_after`` and
         ``tuning_near_misses_before`` / ``_after`` (on the whole safety suites), ``sigma`` (the initial CMA-ES
         step it used) and ``stopped`` (why)."""
-        budget = budget_runs if budget_runs is not None else float("inf")
-        n_all = len(self.scenarios)
+        budget = self.budget = budget_runs if budget_runs is not None else float("inf")
         st = dict(saved) if saved is not None else {}
+        if st.get("extended", False):
+            self._extend()
+        n_all = len(self.scenarios)
         if not st:
             start = self.param.project(self.param.initial().reshape(1, -1))[0]
             st = {"start": start, "working": [], "restart": 0, "spent": 0, "runs": 0, "tuner": None, "before": None,
@@ -253,6 +304,7 @@ class SafetyPhase:
                 if before == 0:
                     self._next_stage(st, start)
         while not st["stopped"]:
+            n_all = len(self.scenarios)  # the fresh draws may have joined
             margin = self._margin(st)
             tuner = self._tuner(st["working"], st["start"], st["restart"], margin)
             per_generation = (tuner.config.population + 2) * len(st["working"])
@@ -306,7 +358,8 @@ class SafetyPhase:
                 "tuning_near_misses_before": st.get("near_before"), "tuning_near_misses_after": st.get("near_after"),
                 "safety_margin": self.settings.margin, "sigma": self.settings.sigma,
                 "margin_stage": bool(st.get("stage", 0)),
-                "tuning_scenarios": n_all, "stopped": st["stopped"]}  # fmt: skip
+                "extra_scenarios": len(self.scenarios) - len(self.base),
+                "tuning_scenarios": len(self.scenarios), "stopped": st["stopped"]}  # fmt: skip
 
     def _safe_text(self, st: dict[str, Any]) -> str:
         m = self._margin(st)
