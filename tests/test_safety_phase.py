@@ -198,13 +198,13 @@ def test_a_budget_too_small_for_two_looks_is_said():
     assert torch.equal(layer.flat_parameters(), before)
 
 
-# --- fresh draws joining the safety suites (--safety-extra) -----------------------------------------------
+# --- fresh draws joining the safety suites (--safety-draws) -----------------------------------------------
 
 
-def test_the_extra_draws_have_the_size_asked_for_and_are_no_shipped_or_fresh_bench_scenario():
-    phase = SafetyPhase(build_controller("shared", True), SafetySettings(extra=30), load_scenarios_text(HEADER + FREE),
+def test_the_fresh_draws_have_the_size_asked_for_and_are_no_shipped_or_fresh_bench_scenario():
+    phase = SafetyPhase(build_controller("shared", True), SafetySettings(draws=30), load_scenarios_text(HEADER + FREE),
                         DEFAULT_CONFIG, seed=0)  # fmt: skip
-    extra = phase.extra_suites()
+    extra = phase.fresh_draws()
     assert len(extra) == 30 + 5 and extra.max_obstacles > 1  # 30 stress, 5 several-disc
     starts = {(round(float(x), 6), round(float(y), 6)) for x, y in zip(extra.start_x, extra.start_y, strict=True)}
     others = [load_scenarios(p) for p in sorted(SCENARIO_DIR.glob("*.csv"))]
@@ -214,22 +214,22 @@ def test_the_extra_draws_have_the_size_asked_for_and_are_no_shipped_or_fresh_ben
         assert not starts & theirs
 
 
-def test_the_extra_draws_join_once_the_suites_are_safe_and_the_tuning_goes_on_on_them(monkeypatch):
+def test_the_fresh_draws_join_once_the_suites_are_safe_and_the_tuning_goes_on_on_them(monkeypatch):
     """The tuning suite is safe at once; the draws (here the unavoidable case, patched in) then join it when the
     budget covers 100 looks at the joined suites, and the phase goes on until its generations are spent. With
     less budget they do not join and the phase ends safe. A checkpoint taken after the join resumes to the same
     controller."""
     suite = load_scenarios_text(HEADER + FREE)
-    monkeypatch.setattr(SafetyPhase, "extra_suites", lambda self: load_scenarios_text(HEADER + UNSAFE))
-    settings = SafetySettings(generations=3, sigma=0.1, sample=2, margin=0.0, extra=1)  # joined: 1 + 1
+    monkeypatch.setattr(SafetyPhase, "fresh_draws", lambda self: load_scenarios_text(HEADER + UNSAFE))
+    settings = SafetySettings(generations=3, sigma=0.1, sample=2, margin=0.0, draws=1)  # joined: 1 + 1
     summaries, states = {}, []
     for budget in (199, 200_000):
         layer = build_controller("shared", True, dtype=torch.float64)
         phase = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0)
         summaries[budget] = phase.run(None, states.append if budget > 199 else lambda s: None, budget_runs=budget)
     small, large = summaries[199], summaries[200_000]
-    assert small["extra_scenarios"] == 0 and small["generations"] == 0 and "safe" in small["stopped"]
-    assert large["extra_scenarios"] == 1 and large["tuning_scenarios"] == 2
+    assert small["draws"] == 0 and small["generations"] == 0 and "safe" in small["stopped"]
+    assert large["draws"] == 1 and large["tuning_scenarios"] == 2
     assert large["generations"] == 3 and "generations is spent" in large["stopped"]
     assert large["tuning_collisions_after"] == 1  # the unavoidable case, counted on the joined suites
     mid = next(s for s in states if s.get("extended") and s["tuner"] is not None)

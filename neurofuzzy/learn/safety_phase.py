@@ -14,7 +14,7 @@ it has not seen. The search works on a *working set*: every safety scenario the 
 closer than the clearance target, plus a seeded sample of the others (so a fix of the hard cases is not paid for
 elsewhere); the best candidate on the working set is kept. Whenever it is safe there, it drives the whole tuning
 suites: safe there ends the phase, else the new unsafe scenarios join the working set and the search restarts
-from it. When the safety suites are safe and ``--safety-extra`` asks for it, fresh draws of the stress and
+from it. When the safety suites are safe and ``--safety-draws`` asks for it, fresh draws of the stress and
 several-disc generators (seeds no shipped suite uses) join them, once, if the budget covers 100 looks at the
 joined suites (without the expert in the loop it does; with it, it does not), and the search goes on from the
 unsafe draws: a controller safe on 2,100 scenarios still collides in about 1 of 2,000 it has not seen.
@@ -53,10 +53,10 @@ from neurofuzzy.world.stress_suites import solvable_stress
 
 log = logging.getLogger("neurofuzzy.train")
 
-#: Seeds of the fresh draws that join the safety suites (:attr:`SafetySettings.extra`).
-EXTRA_STRESS_SEED, EXTRA_CLUTTERED_SEED = 40, 41
+#: Seeds of the fresh draws that join the safety suites (:attr:`SafetySettings.draws`).
+DRAWS_STRESS_SEED, DRAWS_CLUTTERED_SEED = 40, 41
 #: The draws join only when the phase's budget covers this many looks at the joined suites.
-EXTRA_LOOKS = 100
+DRAWS_LOOKS = 100
 
 #: Exit status of ``train.py --require-safe`` when the final controller still collides on validation.
 UNSAFE_EXIT = 3
@@ -104,10 +104,10 @@ class SafetySettings:
                             "docs/safety.md, the budget doubled again)", "1",
                             exclusive_minimum=0, flag="--safety-budget", applies=_enabled,
                             applies_text="--safety-tuning")  # fmt: skip
-    extra: int = setting(0, "fresh stress draws (seed 40, and a sixth as many several-disc draws, seed 41) that "
+    draws: int = setting(0, "fresh stress draws (seed 40, and a sixth as many several-disc draws, seed 41) that "
                          "join the safety suites once they are safe, when the budget covers 100 looks at the joined "
                          "suites; the tuning then goes on until they are safe too (0: off)",
-                         "scenarios", minimum=0, flag="--safety-extra", applies=_enabled,
+                         "scenarios", minimum=0, flag="--safety-draws", applies=_enabled,
                          applies_text="--safety-tuning")  # fmt: skip
     require_safe: bool = setting(False, "exit with status 3 when the final controller still collides on a "
                                  "validation scenario", flag="--require-safe")  # fmt: skip
@@ -214,25 +214,25 @@ class SafetyPhase:
         sample = easy[torch.randperm(len(easy), generator=g)[: self.settings.sample]]
         return sorted(torch.nonzero(hard).flatten().tolist() + sample.tolist())
 
-    def extra_suites(self) -> Scenarios:
-        """The fresh draws :attr:`SafetySettings.extra` asks for (float64, CPU): stress (seed 40) and a sixth as
+    def fresh_draws(self) -> Scenarios:
+        """The fresh draws :attr:`SafetySettings.draws` asks for (float64, CPU): stress (seed 40) and a sixth as
         many several-disc scenarios (seed 41). Seeds apart from every shipped suite's (1-3, 11-13, 30-32) and from
         ``bench/bench_fresh_validation.py``'s."""
-        n = self.settings.extra
-        parts = [solvable_stress(n, seed=EXTRA_STRESS_SEED, prefix="safety-extra-")]
+        n = self.settings.draws
+        parts = [solvable_stress(n, seed=DRAWS_STRESS_SEED, prefix="safety-draw-")]
         if n // 6:
-            parts.append(generate_cluttered(n // 6, seed=EXTRA_CLUTTERED_SEED, prefix="safety-extra-c"))
+            parts.append(generate_cluttered(n // 6, seed=DRAWS_CLUTTERED_SEED, prefix="safety-draw-c"))
         return Scenarios.concat(parts).to("cpu", torch.float64)
 
     def _extend(self) -> None:
         """The safety suites become the shipped ones followed by the fresh draws (indices of the first stay)."""
-        self.scenarios = Scenarios.concat([self.base, self.extra_suites()]).to("cpu", torch.float64)
+        self.scenarios = Scenarios.concat([self.base, self.fresh_draws()]).to("cpu", torch.float64)
         self._last_drive = None
 
     def _can_extend(self, st: dict[str, Any]) -> bool:
-        n = self.settings.extra
+        n = self.settings.draws
         joined = len(self.base) + n + n // 6
-        return n > 0 and not st.get("extended", False) and self.budget >= EXTRA_LOOKS * joined
+        return n > 0 and not st.get("extended", False) and self.budget >= DRAWS_LOOKS * joined
 
     def _tuner(self, working: list[int], start: torch.Tensor, restart: int, margin: float) -> CMAESTuner:
         self.param.load(start)
@@ -358,7 +358,7 @@ class SafetyPhase:
                 "tuning_near_misses_before": st.get("near_before"), "tuning_near_misses_after": st.get("near_after"),
                 "safety_margin": self.settings.margin, "sigma": self.settings.sigma,
                 "margin_stage": bool(st.get("stage", 0)),
-                "extra_scenarios": len(self.scenarios) - len(self.base),
+                "draws": len(self.scenarios) - len(self.base),
                 "tuning_scenarios": len(self.scenarios), "stopped": st["stopped"]}  # fmt: skip
 
     def _safe_text(self, st: dict[str, Any]) -> str:
