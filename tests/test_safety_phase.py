@@ -239,6 +239,25 @@ def test_the_fresh_draws_join_once_the_suites_are_safe_and_the_tuning_goes_on_on
         assert torch.allclose(a, b, rtol=0, atol=1e-12)
 
 
+def test_a_phase_ending_on_its_budget_hands_back_its_best_look_not_a_worse_last_candidate():
+    """Table 1 turns away from a disc on the line; with every singleton 0 the robot drives into it. The phase has
+    looked at Table 1 on the whole suite; when its last candidate is the one that collides, it ends with Table 1."""
+    suite = load_scenarios_text(HEADER + "line-0,0.0,0.0,0.0,60.0,0.0,30.0,0.0,5.0\n")
+    layer = build_controller("shared", True, dtype=torch.float64)
+    phase = SafetyPhase(layer, SafetySettings(), suite, DEFAULT_CONFIG, seed=0)
+    table = phase.param.initial().clone()
+    with torch.no_grad():
+        layer.singletons.zero_()
+    straight = parametrisation_for(layer).initial().clone()
+    st = {"runs": 0}
+    assert phase._counts(table, 0.0, st)[0] == 0 and phase._counts(straight, 0.0)[0] == 1  # the case is as said
+    phase._end(st, straight, "the budget is spent")
+    assert torch.equal(st["start"], table) and st["after"] == 0
+    st.pop("best_look")
+    phase._end(st, straight, "the budget is spent")  # nothing better seen: the last candidate it is
+    assert torch.equal(st["start"], straight) and st["after"] == 1
+
+
 # --- singletons inside the output universe ------------------------------------------------------------------
 
 

@@ -191,15 +191,30 @@ class SafetyPhase:
             self._last_drive = (key, (result.outcome[0], result.min_clearance[0]))
         return self._last_drive[1]
 
-    def _counts(self, theta: torch.Tensor, margin: float) -> tuple[int, int, int, list[int]]:
+    def _counts(
+        self, theta: torch.Tensor, margin: float, st: dict[str, Any] | None = None
+    ) -> tuple[int, int, int, list[int]]:
         """``(collisions, near misses, unsafe runs, working set)`` of θ on the whole safety suites: near misses
-        under the safety margin, unsafe = collisions and passes under ``margin`` (the stage's)."""
+        under the safety margin, unsafe = collisions and passes under ``margin`` (the stage's). With ``st``, θ is
+        remembered there when it is the best look yet (:meth:`_remember`)."""
         outcome, clearance = self._drive_all(theta)
         collided = outcome == Outcome.COLLISION
         collisions = int(collided.sum())
         near = int((~collided & (clearance < self.settings.margin)).sum())
         unsafe = int((collided | (clearance < margin)).sum())
+        if st is not None:
+            self._remember(st, theta, collisions, near)
         return collisions, near, unsafe, self._working_set(outcome, clearance)
+
+    def _remember(self, st: dict[str, Any], theta: torch.Tensor, collisions: int, near: int) -> None:
+        """Keep the θ of the fewest collisions (then near misses) among the looks at the whole safety suites as
+        they are now (the fresh draws joining starts afresh): a phase that ends on its budget hands back that one
+        when its last candidate is worse there (without the expert, far-side s0 ended with 16 collisions of 9,100
+        where an earlier look had 10 unsafe passes)."""
+        key = [len(self.scenarios), collisions, near]
+        best = st.get("best_look")
+        if best is None or best["key"][0] != key[0] or key[1:] < best["key"][1:]:
+            st["best_look"] = {"key": key, "theta": theta.clone()}
 
     def _working_set(self, outcome: torch.Tensor, clearance: torch.Tensor) -> list[int]:
         """Every collision, the ``settings.sample`` closest passes under the clearance target (near misses
@@ -265,7 +280,9 @@ class SafetyPhase:
             st["extended"] = True
             outcome, clearance = self._drive_all(theta)
             st["runs"] += len(self.scenarios)
-            unsafe = (outcome == Outcome.COLLISION) | (clearance < self._margin(st))
+            collided = outcome == Outcome.COLLISION
+            self._remember(st, theta, int(collided.sum()), int((~collided & (clearance < self.settings.margin)).sum()))
+            unsafe = collided | (clearance < self._margin(st))
             log.info("safety tuning: the safety suites are safe; %d fresh draws join them, unsafe in %d",
                      len(self.scenarios) - len(self.base), int(unsafe.sum()))  # fmt: skip
             if bool(unsafe.any()):
@@ -299,7 +316,7 @@ class SafetyPhase:
                 st["stopped"] = (f"the budget ({budget} scenario runs) does not cover two looks at the {n_all} "
                                  "safety scenarios")  # fmt: skip
             else:
-                before, near, _, working = self._counts(start, 0.0)
+                before, near, _, working = self._counts(start, 0.0, st)
                 st.update(before=before, after=before, near_before=near, near_after=near, working=working, runs=n_all)
                 if before == 0:
                     self._next_stage(st, start)
@@ -334,7 +351,7 @@ class SafetyPhase:
                 best = ts.best_validation
                 if (ts.best_generation == ts.generation and best["collision_rate"] == 0
                         and best["min_clearance"] >= margin):  # fmt: skip
-                    collisions, near, unsafe, working = self._counts(ts.best_theta, margin)
+                    collisions, near, unsafe, working = self._counts(ts.best_theta, margin, st)
                     st["runs"] += n_all
                     if unsafe == 0:
                         st.update(spent=st["spent"] + ts.generation, after=collisions, near_after=near)
@@ -373,5 +390,10 @@ class SafetyPhase:
     def _end(self, st: dict[str, Any], theta: torch.Tensor, why: str) -> None:
         """End the phase at ``theta`` for the reason ``why``, after a last look at the whole safety suites."""
         collisions, near, _, _ = self._counts(theta, 0.0)
+        best = st.get("best_look")
+        if best is not None and best["key"][0] == len(self.scenarios) and best["key"][1:] < [collisions, near]:
+            log.info("safety tuning: its last candidate collides in %d and nears in %d of the safety scenarios; an "
+                     "earlier one, %d and %d, is kept", collisions, near, *best["key"][1:])  # fmt: skip
+            theta, (collisions, near) = best["theta"], best["key"][1:]
         st.update(start=theta.clone(), tuner=None, stopped=why, runs=st["runs"] + len(self.scenarios),
                   after=collisions, near_after=near)  # fmt: skip
