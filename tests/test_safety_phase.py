@@ -129,7 +129,7 @@ def test_the_margin_stage_follows_a_collision_free_tuning_suite():
     for margin in (0.0, 1000.0):
         layer = build_controller("shared", True, dtype=torch.float64)
         before = layer.flat_parameters().clone()
-        settings = SafetySettings(generations=3, sigma=0.1, sample=2, margin=margin)
+        settings = SafetySettings(generations=3, sigma=0.1, sample=2, margin=margin, draws=0)
         summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(None, lambda s: None)
         results[margin] = (summary, bool(torch.equal(layer.flat_parameters(), before)))
     plain, strict = results[0.0][0], results[1000.0][0]
@@ -155,7 +155,8 @@ def test_safety_phase_reduces_collisions_on_the_tuning_suite_and_never_sees_vali
     suite = hard_tuning_suite(layer)
     before = validation_collisions(layer, suite, DEFAULT_CONFIG)["collisions"]
     saved = []
-    phase = SafetyPhase(layer, SafetySettings(generations=25, sigma=0.1, sample=3), suite, DEFAULT_CONFIG, seed=0)
+    settings = SafetySettings(generations=25, sigma=0.1, sample=3, draws=0)
+    phase = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0)
     summary = phase.run(None, saved.append)
     after = validation_collisions(layer, suite, DEFAULT_CONFIG)["collisions"]
     assert summary["tuning_collisions_before"] == before > 0
@@ -167,7 +168,7 @@ def test_safety_phase_reduces_collisions_on_the_tuning_suite_and_never_sees_vali
 def test_safety_phase_resumes_to_the_same_controller():
     # the unavoidable case keeps the search from ending early: it runs its 4 generations
     suite = load_scenarios_text(HEADER + UNSAFE + FREE)
-    settings = SafetySettings(generations=4, sigma=0.1, sample=2)
+    settings = SafetySettings(generations=4, sigma=0.1, sample=2, draws=0)
     whole = build_controller("shared", True, dtype=torch.float64)
     states = []  # the uninterrupted run's checkpoints (the saver only reads the state)
     SafetyPhase(whole, settings, suite, DEFAULT_CONFIG, seed=1).run(None, states.append)
