@@ -107,7 +107,7 @@ class SafetySettings:
     draws: int = setting(6000, "fresh stress draws (seed 40; and a sixth as many several-disc draws, seed 41) that "
                          "join the safety suites once they are safe, when the budget covers 100 looks at the joined "
                          "suites (without the expert it does; with it, about 169,000 runs, it does not); the tuning "
-                         "then goes on until they are safe too (6000: fresh validation collisions 119 -> 45 of 21 x "
+                         "then goes on until they are safe too (6000: fresh validation collisions 119 -> 40 of 21 x "
                          "8,000 without the expert, docs/safety.md; 0: off, e.g. for --safety-scenarios of another "
                          "world)", "scenarios", minimum=0, flag="--safety-draws", legacy=0, applies=_enabled,
                          applies_text="--safety-tuning")  # fmt: skip
