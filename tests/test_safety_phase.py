@@ -259,6 +259,26 @@ def test_a_phase_ending_on_its_budget_hands_back_its_best_look_not_a_worse_last_
     assert torch.equal(st["start"], straight) and st["after"] == 1
 
 
+def test_a_search_that_stalls_restarts_with_twice_the_population_and_resumes_to_the_same_controller(caplog):
+    """The unavoidable case keeps the working set's unsafe rate at 1/2 whatever the candidate: after 30 generations
+    without a fall the search restarts from its best with a population of 32; the cap still counts every generation,
+    and a checkpoint taken after the restart resumes to the same controller."""
+    suite = load_scenarios_text(HEADER + UNSAFE + FREE)
+    settings = SafetySettings(generations=34, sigma=0.1, sample=2, draws=0)
+    layer = build_controller("shared", True, dtype=torch.float64)
+    states = []
+    with caplog.at_level("INFO", logger="neurofuzzy.train"):
+        summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(None, states.append)
+    assert summary["generations"] == 34 and summary["restarts"] == 1 and "34 generations" in summary["stopped"]
+    assert sum("twice the population" in r.getMessage() for r in caplog.records) == 1
+    after = [s for s in states if s.get("ipop") == 1 and s["tuner"] is not None]
+    assert after and after[0]["tuner"]["config"]["population"] == 32
+    resumed = build_controller("shared", True, dtype=torch.float64)
+    SafetyPhase(resumed, settings, suite, DEFAULT_CONFIG, seed=0).run(dict(after[0]), lambda s: None)
+    for a, b in zip(layer.state_dict().values(), resumed.state_dict().values(), strict=True):
+        assert torch.allclose(a, b, rtol=0, atol=1e-12)
+
+
 # --- singletons inside the output universe ------------------------------------------------------------------
 
 

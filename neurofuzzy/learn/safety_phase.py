@@ -58,6 +58,11 @@ DRAWS_STRESS_SEED, DRAWS_CLUTTERED_SEED = 40, 41
 #: The draws join only when the phase's budget covers this many looks at the joined suites.
 DRAWS_LOOKS = 100
 
+#: A search whose working-set unsafe rate has not fallen in this many generations restarts from its best with twice
+#: the population (IPOP-CMA-ES). Without the expert only the two phases that spent the cap stalled this long
+#: (127 and 128 generations; every other search's longest stall was 25 or shorter).
+STALL_GENERATIONS = 30
+
 #: Exit status of ``train.py --require-safe`` when the final controller still collides on validation.
 UNSAFE_EXIT = 3
 
@@ -180,6 +185,7 @@ class SafetyPhase:
         self.base = self.scenarios = scenarios.to("cpu", torch.float64)
         self.budget = float("inf")
         self.param = parametrisation if parametrisation is not None else parametrisation_for(controller)
+        self._ipop = 0  # stall restarts so far: the population is 16 x 2 ** _ipop
         self._last_drive: tuple[tuple[str, bytes], tuple[torch.Tensor, torch.Tensor]] | None = None
 
     def _drive_all(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -254,10 +260,20 @@ class SafetyPhase:
     def _tuner(self, working: list[int], start: torch.Tensor, restart: int, margin: float) -> CMAESTuner:
         self.param.load(start)
         s = self.settings
-        config = TuneConfig(generations=s.generations, population=16, sigma=s.sigma, seed=self.seed + 7919 * restart,
+        config = TuneConfig(generations=s.generations, population=16 * 2**self._ipop, sigma=s.sigma,
+                            seed=self.seed + 7919 * restart,
                             scenarios=0, patience=0, dtype="float32", validation_dtype="float64")  # fmt: skip
         subset = self.scenarios.select(working)
         return CMAESTuner(self.param, subset, subset, s.cost(margin), config, self.robot)
+
+    def _stalled(self, st: dict[str, Any], rate: float) -> bool:
+        """Whether the search's best unsafe rate on the working set (collisions, and passes under the stage's
+        margin) has not fallen in :data:`STALL_GENERATIONS` generations while above 0."""
+        if st.get("stall_rate") is None or rate < st["stall_rate"]:
+            st.update(stall_rate=rate, stall=0)
+            return False
+        st["stall"] = st.get("stall", 0) + 1
+        return rate > 0 and st["stall"] >= STALL_GENERATIONS
 
     def _margin(self, st: dict[str, Any]) -> float:
         """The margin of the phase's stage: 0 (collisions only) first, then the safety margin."""
@@ -325,6 +341,7 @@ class SafetyPhase:
         while not st["stopped"]:
             n_all = len(self.scenarios)  # the fresh draws may have joined
             margin = self._margin(st)
+            self._ipop = st.get("ipop", 0)
             tuner = self._tuner(st["working"], st["start"], st["restart"], margin)
             per_generation = (tuner.config.population + 2) * len(st["working"])
             if st["tuner"] is None and st["runs"] + len(st["working"]) + per_generation + n_all > budget:
@@ -335,6 +352,7 @@ class SafetyPhase:
                 tuner.load_state_dict(st["tuner"])
             else:
                 st["runs"] += len(st["working"])  # begin() scores the start on the working set
+                st.update(stall=0, stall_rate=None)
             tuner.begin()
             restart = False
             while not st["stopped"]:
@@ -351,6 +369,14 @@ class SafetyPhase:
                          "%s scenario runs spent", st["spent"] + ts.generation, len(st["working"]), ts.best_cost,
                          100 * ts.best_validation["collision_rate"], st["runs"], budget)  # fmt: skip
                 best = ts.best_validation
+                if self._stalled(st, best["collision_rate"]):
+                    log.info("safety tuning: the working set's unsafe rate has not fallen in %d generations; the "
+                             "search restarts from its best with twice the population (IPOP-CMA-ES)",
+                             STALL_GENERATIONS)  # fmt: skip
+                    st.update(start=ts.best_theta.clone(), restart=st["restart"] + 1, ipop=st.get("ipop", 0) + 1,
+                              spent=st["spent"] + ts.generation, tuner=None)  # fmt: skip
+                    restart = True
+                    break
                 if (ts.best_generation == ts.generation and best["collision_rate"] == 0
                         and best["min_clearance"] >= margin):  # fmt: skip
                     collisions, near, unsafe, working = self._counts(ts.best_theta, margin, st)
