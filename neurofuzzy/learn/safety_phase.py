@@ -17,7 +17,10 @@ suites: safe there ends the phase, else the new unsafe scenarios join the workin
 from it. When the safety suites are safe and ``--safety-draws`` asks for it, fresh draws of the stress and
 several-disc generators (seeds no shipped suite uses) join them, once, if the budget covers 100 looks at the
 joined suites (without the expert in the loop it does; with it, it does not), and the search goes on from the
-unsafe draws: a controller safe on 2,100 scenarios still collides in about 1 of 2,000 it has not seen.
+unsafe draws: a controller safe on 2,100 scenarios still collided in about 1 of 1,400 it had not seen. A search
+whose best unsafe rate on the working set has not fallen in 30 generations restarts from its best candidate with
+twice the population (IPOP-CMA-ES), and a phase that ends on its budget hands back the best of its looks at the
+whole safety suites.
 Otherwise a scenario-run budget (``--safety-budget``, a multiple of what the run simulated before, so the
 phase stays within the run's own time scale) or a generation cap (``--safety-generations``; it binds only where
 that budget is large, without the expert) ends it. The validation suites are then driven again and the run
