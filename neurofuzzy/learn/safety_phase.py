@@ -188,7 +188,6 @@ class SafetyPhase:
         self.base = self.scenarios = scenarios.to("cpu", torch.float64)
         self.budget = float("inf")
         self.param = parametrisation if parametrisation is not None else parametrisation_for(controller)
-        self._ipop = 0  # stall restarts so far: the population is 16 x 2 ** _ipop
         self._last_drive: tuple[tuple[str, bytes], tuple[torch.Tensor, torch.Tensor]] | None = None
 
     def _drive_all(self, theta: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -222,9 +221,9 @@ class SafetyPhase:
         they are now (the fresh draws joining starts afresh): a phase that ends on its budget hands back that one
         when its last candidate is worse there (without the expert, far-side s0 ended with 16 collisions of 9,100
         where an earlier look had 10 unsafe passes)."""
-        key = [len(self.scenarios), collisions, near]
+        key = [collisions, near]
         best = st.get("best_look")
-        if best is None or best["key"][0] != key[0] or key[1:] < best["key"][1:]:
+        if best is None or key < best["key"]:
             st["best_look"] = {"key": key, "theta": theta.clone()}
 
     def _working_set(self, outcome: torch.Tensor, clearance: torch.Tensor) -> list[int]:
@@ -252,7 +251,7 @@ class SafetyPhase:
 
     def _extend(self) -> None:
         """The safety suites become the shipped ones followed by the fresh draws (indices of the first stay)."""
-        self.scenarios = Scenarios.concat([self.base, self.fresh_draws()]).to("cpu", torch.float64)
+        self.scenarios = Scenarios.concat([self.base, self.fresh_draws()])
         self._last_drive = None
 
     def _can_extend(self, st: dict[str, Any]) -> bool:
@@ -260,10 +259,12 @@ class SafetyPhase:
         joined = len(self.base) + n + n // 6
         return n > 0 and not st.get("extended", False) and self.budget >= DRAWS_LOOKS * joined
 
-    def _tuner(self, working: list[int], start: torch.Tensor, restart: int, margin: float) -> CMAESTuner:
+    def _tuner(self, working: list[int], start: torch.Tensor, restart: int, margin: float, ipop: int) -> CMAESTuner:
+        """The search of restart ``restart`` from ``start`` on the working set; after ``ipop`` stall restarts its
+        population is 16 x 2 ** ipop."""
         self.param.load(start)
         s = self.settings
-        config = TuneConfig(generations=s.generations, population=16 * 2**self._ipop, sigma=s.sigma,
+        config = TuneConfig(generations=s.generations, population=16 * 2**ipop, sigma=s.sigma,
                             seed=self.seed + 7919 * restart,
                             scenarios=0, patience=0, dtype="float32", validation_dtype="float64")  # fmt: skip
         subset = self.scenarios.select(working)
@@ -298,17 +299,15 @@ class SafetyPhase:
             st["stage"] = 1  # no pass under the margin either
         if self._can_extend(st):
             self._extend()
+            st.pop("best_look", None)  # the looks before were at the shipped suites alone
             st["extended"] = True
-            outcome, clearance = self._drive_all(theta)
+            _, _, unsafe, working = self._counts(theta, self._margin(st), st)
             st["runs"] += len(self.scenarios)
-            collided = outcome == Outcome.COLLISION
-            self._remember(st, theta, int(collided.sum()), int((~collided & (clearance < self.settings.margin)).sum()))
-            unsafe = collided | (clearance < self._margin(st))
             log.info("safety tuning: the safety suites are safe; %d fresh draws join them, unsafe in %d",
-                     len(self.scenarios) - len(self.base), int(unsafe.sum()))  # fmt: skip
-            if bool(unsafe.any()):
-                st.update(working=sorted(set(self._working_set(outcome, clearance)) | set(st["working"])),
-                          restart=st["restart"] + 1, tuner=None)  # fmt: skip
+                     len(self.scenarios) - len(self.base), unsafe)  # fmt: skip
+            if unsafe:
+                st.update(working=sorted(set(working) | set(st["working"])), restart=st["restart"] + 1,
+                          tuner=None)  # fmt: skip
                 return True
         st.update(tuner=None, stopped=f"the safety suites are safe ({self._safe_text(st)})")
         return False
@@ -344,8 +343,7 @@ class SafetyPhase:
         while not st["stopped"]:
             n_all = len(self.scenarios)  # the fresh draws may have joined
             margin = self._margin(st)
-            self._ipop = st.get("ipop", 0)
-            tuner = self._tuner(st["working"], st["start"], st["restart"], margin)
+            tuner = self._tuner(st["working"], st["start"], st["restart"], margin, st.get("ipop", 0))
             per_generation = (tuner.config.population + 2) * len(st["working"])
             if st["tuner"] is None and st["runs"] + len(st["working"]) + per_generation + n_all > budget:
                 # a new search could not score its start, run a generation and take a last look
@@ -422,9 +420,9 @@ class SafetyPhase:
         """End the phase at ``theta`` for the reason ``why``, after a last look at the whole safety suites."""
         collisions, near, _, _ = self._counts(theta, 0.0)
         best = st.get("best_look")
-        if best is not None and best["key"][0] == len(self.scenarios) and best["key"][1:] < [collisions, near]:
+        if best is not None and best["key"] < [collisions, near]:
             log.info("safety tuning: its last candidate collides in %d and nears in %d of the safety scenarios; an "
-                     "earlier one, %d and %d, is kept", collisions, near, *best["key"][1:])  # fmt: skip
-            theta, (collisions, near) = best["theta"], best["key"][1:]
+                     "earlier one, %d and %d, is kept", collisions, near, *best["key"])  # fmt: skip
+            theta, (collisions, near) = best["theta"], best["key"]
         st.update(start=theta.clone(), tuner=None, stopped=why, runs=st["runs"] + len(self.scenarios),
                   after=collisions, near_after=near)  # fmt: skip
