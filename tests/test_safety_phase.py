@@ -7,8 +7,15 @@ import pytest
 import torch
 
 from neurofuzzy.fuzzy.controller_file import build_controller
+from neurofuzzy.learn import safety_phase
 from neurofuzzy.learn.parametrisation import parametrisation_for
-from neurofuzzy.learn.safety_phase import UNSAFE_EXIT, SafetyPhase, SafetySettings, unsafe_line, validation_collisions
+from neurofuzzy.learn.safety_phase import (
+    UNSAFE_EXIT,
+    SafetyPhase,
+    SafetySettings,
+    unsafe_line,
+    validation_collisions,
+)
 from neurofuzzy.learn.training import TrainConfig, Trainer, TrainingData
 from neurofuzzy.learn.tuning import CMAESTuner, TuneConfig
 from neurofuzzy.train import main
@@ -275,6 +282,32 @@ def test_a_search_that_stalls_restarts_with_twice_the_population_and_resumes_to_
     assert after and after[0]["tuner"]["config"]["population"] == 32
     resumed = build_controller("shared", True, dtype=torch.float64)
     SafetyPhase(resumed, settings, suite, DEFAULT_CONFIG, seed=0).run(dict(after[0]), lambda s: None)
+    for a, b in zip(layer.state_dict().values(), resumed.state_dict().values(), strict=True):
+        assert torch.allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_a_restarted_search_that_stalls_again_at_the_same_rate_ends_the_phase(caplog, monkeypatch):
+    """The unavoidable case again (a stall of 5 generations here, to keep the test short): the restart with 32
+    candidates cannot lower the rate of 1/2 either, so 5 generations after its first the phase ends (one restart,
+    no population of 64) and hands back its best look; a checkpoint taken before that second stall resumes to
+    the same end."""
+    monkeypatch.setattr(safety_phase, "STALL_GENERATIONS", 5)
+    suite = load_scenarios_text(HEADER + UNSAFE + FREE)
+    settings = SafetySettings(generations=40, sigma=0.1, sample=2, draws=0)
+    layer = build_controller("shared", True, dtype=torch.float64)
+    states = []
+    with caplog.at_level("INFO", logger="neurofuzzy.train"):
+        summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(None, states.append)
+    # each search's first generation sets the rate it is judged against, then 5 without a fall
+    assert summary["generations"] == 2 * (5 + 1) and summary["restarts"] == 1
+    assert "stalled again" in summary["stopped"] and "32 candidates" in summary["stopped"]
+    assert summary["tuning_collisions_after"] == 1  # the unavoidable scenario still collides, and is reported
+    assert sum("twice the population" in r.getMessage() for r in caplog.records) == 1
+    assert all(s["tuner"] is None or s["tuner"]["config"]["population"] <= 32 for s in states)
+    middle = [s for s in states if s.get("ipop") == 1 and s["tuner"] is not None][2]
+    resumed = build_controller("shared", True, dtype=torch.float64)
+    again = SafetyPhase(resumed, settings, suite, DEFAULT_CONFIG, seed=0).run(dict(middle), lambda s: None)
+    assert again["generations"] == summary["generations"] and again["stopped"] == summary["stopped"]
     for a, b in zip(layer.state_dict().values(), resumed.state_dict().values(), strict=True):
         assert torch.allclose(a, b, rtol=0, atol=1e-12)
 

@@ -19,8 +19,9 @@ several-disc generators (seeds no shipped suite uses) join them, once, if the bu
 joined suites (without the expert in the loop it does; with it, it does not), and the search goes on from the
 unsafe draws: a controller safe on 2,100 scenarios still collided in about 1 of 1,400 it had not seen. A search
 whose best unsafe rate on the working set has not fallen in 30 generations restarts from its best candidate with
-twice the population (IPOP-CMA-ES), and a phase that ends on its budget hands back the best of its looks at the
-whole safety suites.
+twice the population (IPOP-CMA-ES); when the restarted search stalls again without lowering the rate it restarted
+at, the phase ends. A phase that ends on its budget (or that stall) hands back the best of its looks at the whole
+safety suites.
 Otherwise a scenario-run budget (``--safety-budget``, a multiple of what the run simulated before, so the
 phase stays within the run's own time scale) or a generation cap (``--safety-generations``; it binds only where
 that budget is large, without the expert) ends it. The validation suites are then driven again and the run
@@ -63,7 +64,8 @@ DRAWS_LOOKS = 100
 
 #: A search whose working-set unsafe rate has not fallen in this many generations restarts from its best with twice
 #: the population (IPOP-CMA-ES). Without the expert only the two phases that spent the cap stalled this long
-#: (127 and 128 generations; every other search's longest stall was 25 or shorter).
+#: (127 and 128 generations; every other search's longest stall was 25 or shorter). A restarted search that
+#: stalls again at the rate it restarted at ends the phase.
 STALL_GENERATIONS = 30
 
 #: Exit status of ``train.py --require-safe`` when the final controller still collides on validation.
@@ -279,6 +281,15 @@ class SafetyPhase:
         st["stall"] = st.get("stall", 0) + 1
         return rate > 0 and st["stall"] >= STALL_GENERATIONS
 
+    @staticmethod
+    def _stalled_again(st: dict[str, Any], rate: float) -> bool:
+        """Whether the search that stalled is a stall restart's that never lowered the unsafe rate it restarted
+        at, on the same working set: a larger population found nothing either, and doubling it again would only
+        double the cost of each fruitless generation (far-side s0 without the expert spent 15 minutes on
+        populations of 64-256 that way)."""
+        at = st.get("ipop_at")
+        return at is not None and at[1] == len(st["working"]) and rate >= at[0]
+
     def _margin(self, st: dict[str, Any]) -> float:
         """The margin of the phase's stage: 0 (collisions only) first, then the safety margin."""
         return self.settings.margin if st.get("stage", 0) else 0.0
@@ -371,11 +382,16 @@ class SafetyPhase:
                          100 * ts.best_validation["collision_rate"], st["runs"], budget)  # fmt: skip
                 best = ts.best_validation
                 if self._stalled(st, best["collision_rate"]):
+                    if self._stalled_again(st, best["collision_rate"]):
+                        self._finish(st, tuner, f"the search stalled again at the same unsafe rate after a "
+                                                f"restart with {tuner.config.population} candidates")  # fmt: skip
+                        break
                     log.info("safety tuning: the working set's unsafe rate has not fallen in %d generations; the "
                              "search restarts from its best with twice the population (IPOP-CMA-ES)",
                              STALL_GENERATIONS)  # fmt: skip
                     st.update(start=ts.best_theta.clone(), restart=st["restart"] + 1, ipop=st.get("ipop", 0) + 1,
-                              spent=st["spent"] + ts.generation, tuner=None)  # fmt: skip
+                              spent=st["spent"] + ts.generation, tuner=None,
+                              ipop_at=[best["collision_rate"], len(st["working"])])  # fmt: skip
                     restart = True
                     break
                 if (ts.best_generation == ts.generation and best["collision_rate"] == 0
