@@ -266,24 +266,42 @@ def test_a_phase_ending_on_its_budget_hands_back_its_best_look_not_a_worse_last_
     assert torch.equal(st["start"], straight) and st["after"] == 1
 
 
+def run_unavoidable(settings, caplog):
+    """The safety phase on the unavoidable case beside a free one, logging at INFO: ``(layer, states, summary)``,
+    ``states`` every checkpoint it saved."""
+    layer = build_controller("shared", True, dtype=torch.float64)
+    states = []
+    with caplog.at_level("INFO", logger="neurofuzzy.train"):
+        summary = SafetyPhase(layer, settings, unavoidable_suite(), DEFAULT_CONFIG, seed=0).run(None, states.append)
+    return layer, states, summary
+
+
+def unavoidable_suite():
+    """The unavoidable case and a free one: the working set's unsafe rate is 1/2 whatever the candidate."""
+    return load_scenarios_text(HEADER + UNSAFE + FREE)
+
+
+def assert_resumes_to(layer, settings, state):
+    """A phase resumed from the checkpoint ``state`` ends with ``layer``'s parameters; returns its summary."""
+    resumed = build_controller("shared", True, dtype=torch.float64)
+    phase = SafetyPhase(resumed, settings, unavoidable_suite(), DEFAULT_CONFIG, seed=0)
+    summary = phase.run(dict(state), lambda s: None)
+    for a, b in zip(layer.state_dict().values(), resumed.state_dict().values(), strict=True):
+        assert torch.allclose(a, b, rtol=0, atol=1e-12)
+    return summary
+
+
 def test_a_search_that_stalls_restarts_with_twice_the_population_and_resumes_to_the_same_controller(caplog):
     """The unavoidable case keeps the working set's unsafe rate at 1/2 whatever the candidate: after 30 generations
     without a fall the search restarts from its best with a population of 32; the cap still counts every generation,
     and a checkpoint taken after the restart resumes to the same controller."""
-    suite = load_scenarios_text(HEADER + UNSAFE + FREE)
     settings = SafetySettings(generations=34, sigma=0.1, sample=2, draws=0)
-    layer = build_controller("shared", True, dtype=torch.float64)
-    states = []
-    with caplog.at_level("INFO", logger="neurofuzzy.train"):
-        summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(None, states.append)
+    layer, states, summary = run_unavoidable(settings, caplog)
     assert summary["generations"] == 34 and summary["restarts"] == 1 and "34 generations" in summary["stopped"]
     assert sum("twice the population" in r.getMessage() for r in caplog.records) == 1
     after = [s for s in states if s.get("ipop") == 1 and s["tuner"] is not None]
     assert after and after[0]["tuner"]["config"]["population"] == 32
-    resumed = build_controller("shared", True, dtype=torch.float64)
-    SafetyPhase(resumed, settings, suite, DEFAULT_CONFIG, seed=0).run(dict(after[0]), lambda s: None)
-    for a, b in zip(layer.state_dict().values(), resumed.state_dict().values(), strict=True):
-        assert torch.allclose(a, b, rtol=0, atol=1e-12)
+    assert_resumes_to(layer, settings, after[0])
 
 
 def test_a_restarted_search_that_stalls_again_at_the_same_rate_ends_the_phase(caplog, monkeypatch):
@@ -292,12 +310,8 @@ def test_a_restarted_search_that_stalls_again_at_the_same_rate_ends_the_phase(ca
     no population of 64) and hands back its best look; a checkpoint taken before that second stall resumes to
     the same end."""
     monkeypatch.setattr(safety_phase, "STALL_GENERATIONS", 5)
-    suite = load_scenarios_text(HEADER + UNSAFE + FREE)
     settings = SafetySettings(generations=40, sigma=0.1, sample=2, draws=0)
-    layer = build_controller("shared", True, dtype=torch.float64)
-    states = []
-    with caplog.at_level("INFO", logger="neurofuzzy.train"):
-        summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(None, states.append)
+    layer, states, summary = run_unavoidable(settings, caplog)
     # each search's first generation sets the rate it is judged against, then 5 without a fall
     assert summary["generations"] == 2 * (5 + 1) and summary["restarts"] == 1
     assert "stalled again" in summary["stopped"] and "32 candidates" in summary["stopped"]
@@ -305,11 +319,8 @@ def test_a_restarted_search_that_stalls_again_at_the_same_rate_ends_the_phase(ca
     assert sum("twice the population" in r.getMessage() for r in caplog.records) == 1
     assert all(s["tuner"] is None or s["tuner"]["config"]["population"] <= 32 for s in states)
     middle = [s for s in states if s.get("ipop") == 1 and s["tuner"] is not None][2]
-    resumed = build_controller("shared", True, dtype=torch.float64)
-    again = SafetyPhase(resumed, settings, suite, DEFAULT_CONFIG, seed=0).run(dict(middle), lambda s: None)
+    again = assert_resumes_to(layer, settings, middle)
     assert again["generations"] == summary["generations"] and again["stopped"] == summary["stopped"]
-    for a, b in zip(layer.state_dict().values(), resumed.state_dict().values(), strict=True):
-        assert torch.allclose(a, b, rtol=0, atol=1e-12)
 
 
 # --- singletons inside the output universe ------------------------------------------------------------------
