@@ -323,6 +323,28 @@ def test_a_restarted_search_that_stalls_again_at_the_same_rate_ends_the_phase(ca
     assert again["generations"] == summary["generations"] and again["stopped"] == summary["stopped"]
 
 
+def test_a_stalled_search_first_takes_in_the_unsafe_scenarios_outside_its_working_set(caplog, monkeypatch):
+    """A checkpoint of the unavoidable case resumed on the suites with a second unavoidable scenario, which its
+    working set lacks: at the stall that scenario joins the working set (no doubling yet); the search then
+    stalls, restarts with 32 candidates, stalls again and ends, reporting both collisions."""
+    monkeypatch.setattr(safety_phase, "STALL_GENERATIONS", 5)
+    settings = SafetySettings(generations=60, sigma=0.1, sample=2, draws=0)
+    _, states, _ = run_unavoidable(settings, caplog)
+    early = next(s for s in states if s["tuner"] is not None and "ipop" not in s)
+    assert early["working"] == [0, 1]
+    early = {k: v for k, v in early.items() if k != "best_look"}  # a look at the suites without the new scenario
+    suite = load_scenarios_text(HEADER + UNSAFE + FREE + UNSAFE.replace("unsafe-0", "unsafe-1"))
+    layer = build_controller("shared", True, dtype=torch.float64)
+    caplog.clear()
+    with caplog.at_level("INFO", logger="neurofuzzy.train"):
+        summary = SafetyPhase(layer, settings, suite, DEFAULT_CONFIG, seed=0).run(dict(early), lambda s: None)
+    joined = [r.getMessage() for r in caplog.records if "outside its working set join it" in r.getMessage()]
+    assert len(joined) == 1 and "the 1 unsafe" in joined[0]
+    assert summary["working_set"] == 3 and "stalled again" in summary["stopped"]
+    assert summary["tuning_collisions_after"] == 2
+    assert sum("twice the population" in r.getMessage() for r in caplog.records) == 1
+
+
 # --- singletons inside the output universe ------------------------------------------------------------------
 
 

@@ -281,6 +281,15 @@ class SafetyPhase:
         st["stall"] = st.get("stall", 0) + 1
         return rate > 0 and st["stall"] >= STALL_GENERATIONS
 
+    def _unsafe_outside(self, st: dict[str, Any], theta: torch.Tensor, margin: float) -> list[int]:
+        """The safety scenarios where θ collides or passes under ``margin`` that the working set lacks (a look at
+        the whole suites, remembered as one). The working set is refreshed only when its search is safe there, so
+        a search stuck on one scenario would otherwise never see the others its candidates have made unsafe."""
+        self._counts(theta, margin, st)
+        outcome, clearance = self._drive_all(theta)
+        unsafe = torch.nonzero((outcome == Outcome.COLLISION) | (clearance < margin)).flatten().tolist()
+        return sorted(set(unsafe) - set(st["working"]))
+
     @staticmethod
     def _stalled_again(st: dict[str, Any], rate: float) -> bool:
         """Whether the search that stalled is a stall restart's that never lowered the unsafe rate it restarted
@@ -382,6 +391,15 @@ class SafetyPhase:
                          100 * ts.best_validation["collision_rate"], st["runs"], budget)  # fmt: skip
                 best = ts.best_validation
                 if self._stalled(st, best["collision_rate"]):
+                    outside = self._unsafe_outside(st, ts.best_theta, margin)
+                    st["runs"] += n_all
+                    if outside:
+                        log.info("safety tuning: the search has stalled; the %d unsafe safety scenarios outside its "
+                                 "working set join it", len(outside))  # fmt: skip
+                        st.update(working=sorted(set(st["working"]) | set(outside)), start=ts.best_theta.clone(),
+                                  restart=st["restart"] + 1, spent=st["spent"] + ts.generation, tuner=None)  # fmt: skip
+                        restart = True
+                        break
                     if self._stalled_again(st, best["collision_rate"]):
                         self._finish(st, tuner, f"the search stalled again at the same unsafe rate after a "
                                                 f"restart with {tuner.config.population} candidates")  # fmt: skip
