@@ -18,10 +18,10 @@ from it. When the safety suites are safe and ``--safety-draws`` asks for it, fre
 several-disc generators (seeds no shipped suite uses) join them, once, if the budget covers 100 looks at the
 joined suites (without the expert in the loop it does; with it, it does not), and the search goes on from the
 unsafe draws: a controller safe on 2,100 scenarios still collided in about 1 of 1,400 it had not seen. A search
-whose best unsafe rate on the working set has not fallen in 30 generations restarts from its best candidate with
-twice the population (IPOP-CMA-ES); when the restarted search stalls again without lowering the rate it restarted
-at, the phase ends. A phase that ends on its budget (or that stall) hands back the best of its looks at the whole
-safety suites.
+whose best unsafe rate on the working set has not fallen in 30 generations first takes in the unsafe safety
+scenarios outside its working set, else restarts from its best candidate with twice the population (IPOP-CMA-ES);
+when the restarted search stalls again without lowering the rate it restarted at, the phase ends. A phase that
+ends on its budget (or that stall) hands back the best of its looks at the whole safety suites.
 Otherwise a scenario-run budget (``--safety-budget``, a multiple of what the run simulated before, so the
 phase stays within the run's own time scale) or a generation cap (``--safety-generations``; it binds only where
 that budget is large, without the expert) ends it. The validation suites are then driven again and the run
@@ -64,8 +64,9 @@ DRAWS_LOOKS = 100
 
 #: A search whose working-set unsafe rate has not fallen in this many generations restarts from its best with twice
 #: the population (IPOP-CMA-ES). Without the expert only the two phases that spent the cap stalled this long
-#: (127 and 128 generations; every other search's longest stall was 25 or shorter). A restarted search that
-#: stalls again at the rate it restarted at ends the phase.
+#: (127 and 128 generations; every other search's longest stall was 25 or shorter). At a stall the unsafe
+#: scenarios outside the working set join it first; a restarted search that stalls again at the rate it
+#: restarted at ends the phase.
 STALL_GENERATIONS = 30
 
 #: Exit status of ``train.py --require-safe`` when the final controller still collides on validation.
