@@ -214,12 +214,15 @@ def test_the_fresh_draws_have_the_size_asked_for_and_are_no_shipped_or_fresh_ben
                         DEFAULT_CONFIG, seed=0)  # fmt: skip
     extra = phase.fresh_draws()
     assert len(extra) == 30 + 5 and extra.max_obstacles > 1  # 30 stress, 5 several-disc
-    starts = {(round(float(x), 6), round(float(y), 6)) for x, y in zip(extra.start_x, extra.start_y, strict=True)}
     others = [load_scenarios(p) for p in sorted(SCENARIO_DIR.glob("*.csv"))]
     others += list(bench_script("bench_fresh_validation").fresh_suites(300, 100, 100, seed=700001).values())
     for suite in others:
-        theirs = {(round(float(x), 6), round(float(y), 6)) for x, y in zip(suite.start_x, suite.start_y, strict=True)}
-        assert not starts & theirs
+        assert not starts_of(extra) & starts_of(suite)
+
+
+def starts_of(suite) -> set[tuple[float, float]]:
+    """The suite's start points, rounded to 1e-6 units."""
+    return {(round(float(x), 6), round(float(y), 6)) for x, y in zip(suite.start_x, suite.start_y, strict=True)}
 
 
 def test_the_fresh_draws_join_once_the_suites_are_safe_and_the_tuning_goes_on_on_them(monkeypatch):
@@ -241,10 +244,7 @@ def test_the_fresh_draws_join_once_the_suites_are_safe_and_the_tuning_goes_on_on
     assert large["generations"] == 3 and "generations is spent" in large["stopped"]
     assert large["tuning_collisions_after"] == 1  # the unavoidable case, counted on the joined suites
     mid = next(s for s in states if s.get("extended") and s["tuner"] is not None)
-    resumed = build_controller("shared", True, dtype=torch.float64)
-    SafetyPhase(resumed, settings, suite, DEFAULT_CONFIG, seed=0).run(dict(mid), lambda s: None, budget_runs=200_000)
-    for a, b in zip(layer.state_dict().values(), resumed.state_dict().values(), strict=True):
-        assert torch.allclose(a, b, rtol=0, atol=1e-12)
+    assert_resumes_to(layer, settings, mid, suite, budget_runs=200_000)
 
 
 def test_a_phase_ending_on_its_budget_hands_back_its_best_look_not_a_worse_last_candidate():
@@ -281,11 +281,12 @@ def unavoidable_suite():
     return load_scenarios_text(HEADER + UNSAFE + FREE)
 
 
-def assert_resumes_to(layer, settings, state):
-    """A phase resumed from the checkpoint ``state`` ends with ``layer``'s parameters; returns its summary."""
+def assert_resumes_to(layer, settings, state, suite=None, **run_options):
+    """A phase resumed from the checkpoint ``state`` on ``suite`` (the unavoidable one unless given) ends with
+    ``layer``'s parameters; returns its summary."""
     resumed = build_controller("shared", True, dtype=torch.float64)
-    phase = SafetyPhase(resumed, settings, unavoidable_suite(), DEFAULT_CONFIG, seed=0)
-    summary = phase.run(dict(state), lambda s: None)
+    phase = SafetyPhase(resumed, settings, suite if suite is not None else unavoidable_suite(), DEFAULT_CONFIG, seed=0)
+    summary = phase.run(dict(state), lambda s: None, **run_options)
     for a, b in zip(layer.state_dict().values(), resumed.state_dict().values(), strict=True):
         assert torch.allclose(a, b, rtol=0, atol=1e-12)
     return summary

@@ -45,7 +45,7 @@ import torch
 from neurofuzzy.learn.parametrisation import Parametrisation, parametrisation_for
 from neurofuzzy.learn.population import simulate_population
 from neurofuzzy.learn.task_cost import TaskCost
-from neurofuzzy.learn.tuning import CMAESTuner, TuneConfig
+from neurofuzzy.learn.tuning import CMAESTuner, TuneConfig, TunerState
 from neurofuzzy.settings import check_fields, setting
 from neurofuzzy.shipped import SHIPPED
 from neurofuzzy.world.evaluation import run_controller
@@ -214,7 +214,7 @@ class SafetyPhase:
         collided = outcome == Outcome.COLLISION
         collisions = int(collided.sum())
         near = int((~collided & (clearance < self.settings.margin)).sum())
-        unsafe = int((collided | (clearance < margin)).sum())
+        unsafe = int(self._unsafe(outcome, clearance, margin).sum())
         if st is not None:
             self._remember(st, theta, collisions, near)
         return collisions, near, unsafe, self._working_set(outcome, clearance)
@@ -287,9 +287,42 @@ class SafetyPhase:
         the whole suites, remembered as one). The working set is refreshed only when its search is safe there, so
         a search stuck on one scenario would otherwise never see the others its candidates have made unsafe."""
         self._counts(theta, margin, st)
-        outcome, clearance = self._drive_all(theta)
-        unsafe = torch.nonzero((outcome == Outcome.COLLISION) | (clearance < margin)).flatten().tolist()
+        unsafe = torch.nonzero(self._unsafe(*self._drive_all(theta), margin)).flatten().tolist()
         return sorted(set(unsafe) - set(st["working"]))
+
+    @staticmethod
+    def _unsafe(outcome: torch.Tensor, clearance: torch.Tensor, margin: float) -> torch.Tensor:
+        """Bool ``(S,)``: the runs that collide or pass closer than ``margin`` (units)."""
+        return (outcome == Outcome.COLLISION) | (clearance < margin)
+
+    @staticmethod
+    def _restart_from_best(st: dict[str, Any], ts: TunerState, **changes: Any) -> None:
+        """The search ends here and a new one (the next restart's seed) begins from its best candidate; its
+        generations count towards the cap. ``changes`` go into the state too (a grown working set, say)."""
+        st.update(start=ts.best_theta.clone(), restart=st["restart"] + 1, spent=st["spent"] + ts.generation,
+                  tuner=None, **changes)  # fmt: skip
+
+    def _after_stall(self, st: dict[str, Any], tuner: CMAESTuner, margin: float) -> bool:
+        """What follows a stall, from the search's best candidate: the unsafe scenarios outside the working set
+        join it; else, unless this is a stall restart's search that stalled again (the phase ends), the search
+        restarts with twice the population. True when a new search begins."""
+        ts = tuner.state
+        rate = ts.best_validation["collision_rate"]
+        outside = self._unsafe_outside(st, ts.best_theta, margin)
+        st["runs"] += len(self.scenarios)
+        if outside:
+            log.info("safety tuning: the search has stalled; the %d unsafe safety scenarios outside its working set "
+                     "join it", len(outside))  # fmt: skip
+            self._restart_from_best(st, ts, working=sorted(set(st["working"]) | set(outside)))
+            return True
+        if self._stalled_again(st, rate):
+            self._finish(st, tuner, f"the search stalled again at the same unsafe rate after a restart with "
+                                    f"{tuner.config.population} candidates")  # fmt: skip
+            return False
+        log.info("safety tuning: the working set's unsafe rate has not fallen in %d generations; the search "
+                 "restarts from its best with twice the population (IPOP-CMA-ES)", STALL_GENERATIONS)  # fmt: skip
+        self._restart_from_best(st, ts, ipop=st.get("ipop", 0) + 1, ipop_at=[rate, len(st["working"])])
+        return True
 
     @staticmethod
     def _stalled_again(st: dict[str, Any], rate: float) -> bool:
@@ -392,26 +425,7 @@ class SafetyPhase:
                          100 * ts.best_validation["collision_rate"], st["runs"], budget)  # fmt: skip
                 best = ts.best_validation
                 if self._stalled(st, best["collision_rate"]):
-                    outside = self._unsafe_outside(st, ts.best_theta, margin)
-                    st["runs"] += n_all
-                    if outside:
-                        log.info("safety tuning: the search has stalled; the %d unsafe safety scenarios outside its "
-                                 "working set join it", len(outside))  # fmt: skip
-                        st.update(working=sorted(set(st["working"]) | set(outside)), start=ts.best_theta.clone(),
-                                  restart=st["restart"] + 1, spent=st["spent"] + ts.generation, tuner=None)  # fmt: skip
-                        restart = True
-                        break
-                    if self._stalled_again(st, best["collision_rate"]):
-                        self._finish(st, tuner, f"the search stalled again at the same unsafe rate after a "
-                                                f"restart with {tuner.config.population} candidates")  # fmt: skip
-                        break
-                    log.info("safety tuning: the working set's unsafe rate has not fallen in %d generations; the "
-                             "search restarts from its best with twice the population (IPOP-CMA-ES)",
-                             STALL_GENERATIONS)  # fmt: skip
-                    st.update(start=ts.best_theta.clone(), restart=st["restart"] + 1, ipop=st.get("ipop", 0) + 1,
-                              spent=st["spent"] + ts.generation, tuner=None,
-                              ipop_at=[best["collision_rate"], len(st["working"])])  # fmt: skip
-                    restart = True
+                    restart = self._after_stall(st, tuner, margin)
                     break
                 if (ts.best_generation == ts.generation and best["collision_rate"] == 0
                         and best["min_clearance"] >= margin):  # fmt: skip
@@ -422,9 +436,7 @@ class SafetyPhase:
                         restart = self._next_stage(st, ts.best_theta)
                         break
                     # unsafe elsewhere: those scenarios join the working set and the search restarts from here
-                    new = set(working) | set(st["working"])
-                    st.update(working=sorted(new), start=ts.best_theta.clone(), restart=st["restart"] + 1,
-                              spent=st["spent"] + ts.generation, tuner=None)  # fmt: skip
+                    self._restart_from_best(st, ts, working=sorted(set(working) | set(st["working"])))
                     restart = True
                     break
                 st["tuner"] = tuner.state_dict()
